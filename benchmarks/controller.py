@@ -52,14 +52,14 @@ def controller_for(emu: Emulator, solver: str = "osqp") -> HybridForceController
         search_velocity=(0.0, -4e-4, 0.0), search_distance=0.01, friction_estimate=0.3,
         glitch_rejection=emu.params.glitch_rate > 0.0, solver=solver,
         limits={"period": emu.link_period,
-                "latency": 2 * emu.params.link_latency + 4 * emu.params.queue_service_period})
+                "latency": emu.order_latency})
 
 
 def record(preset: str, seconds: float) -> tuple[list[Reading], int, float]:
     """Readings of a contour-following run from first contact on, the index
     where contact settles, and the in-loop median cycle [µs]."""
     emu = Emulator.from_preset(preset)
-    emu.set_force_calibration(*emu.true_force_calibration)
+    emu.set_force_calibration(emu.true_force_calibration)
     block = Outline(np.array([(-30.0, -20.0), (30.0, -20.0), (30.0, 20.0), (-30.0, 20.0)]) * 1e-3,
                     0.0, 0.03, 0.3, 0.3)
     z0 = emu.geometry.nominal_pose.translation[2]

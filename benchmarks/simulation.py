@@ -70,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
     emu = Emulator.from_preset("shared_memory")
     dt = emu.params.physics_dt
     free_dyn = median_us(lambda: emu.dynamics.step(np.zeros(6)), number=n, repeat=rep)
-    emu.reset()
+    emu.restart()
     emu.command_velocity(np.full(6, 1e-3))
     batch = 100  # physics steps per call: advance() samples the sensors every 16 of them
     free_emu = median_us(lambda: emu.advance(batch * dt), number=n // batch,

@@ -4,7 +4,7 @@ SI units throughout: m, N, N·m, rad, s. Poses are :class:`pinocchio.SE3` of
 the platform centre C in the base frame.
 """
 
-from . import model
+from ._lazy import lazy_attributes
 from .errors import (
     ConfigurationError,
     ConvergenceError,
@@ -44,6 +44,7 @@ from .poses import (
     report_pose,
     rotation_to_euler,
 )
+from .spec import MAIN_GAUCHE_LEGS, LegSpec
 from .statics import (
     force_from_leg_forces,
     leg_forces_from_wrench,
@@ -53,7 +54,12 @@ from .statics import (
 
 __version__ = "0.1.0"
 
+# The Pinocchio closed-loop model (``gauche_pin.model``) and the other
+# sub-packages are imported on first use.
+__getattr__, _dir = lazy_attributes(__name__, {"model": ".model"}, ["model"])
+
 __all__ = [
+    "MAIN_GAUCHE_LEGS",
     "ConfigurationError",
     "ConvergenceError",
     "FKResult",
@@ -64,6 +70,7 @@ __all__ = [
     "InfeasibleLegLengthsError",
     "InputShapeError",
     "InvalidPoseError",
+    "LegSpec",
     "MissingFileError",
     "NonFiniteError",
     "NotARotationError",

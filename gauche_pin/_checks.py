@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -44,6 +45,13 @@ def as_array(value: Any, name: str, shape: tuple[int | None, ...]) -> np.ndarray
     return arr
 
 
+def frozen_array(value: Any, name: str, shape: tuple[int | None, ...]) -> np.ndarray:
+    """A validated (see :func:`as_array`), read-only float copy of ``value``."""
+    arr = np.array(as_array(value, name, shape), dtype=float)
+    arr.setflags(write=False)
+    return arr
+
+
 def as_scalar(value: Any, name: str) -> float:
     """Return ``value`` as a finite float."""
     try:
@@ -56,19 +64,28 @@ def as_scalar(value: Any, name: str) -> float:
     return x
 
 
-def as_positive(value: Any, name: str, unit: str = "") -> float:
-    """Return ``value`` as a finite float > 0 [``unit``].
+def as_positive(value: Any, name: str, unit: str = "", *, allow_zero: bool = False) -> float:
+    """Return ``value`` as a finite float > 0 (≥ 0 with ``allow_zero``) [``unit``].
 
     Raises:
         NonFiniteError, InputShapeError: not a finite scalar.
-        ConfigurationError: zero or negative (the message names the value,
-            its unit and the limit).
+        ConfigurationError: out of range (the message names the value, its
+            unit and the limit).
     """
     x = as_scalar(value, name)
-    if not x > 0.0:
+    if x < 0.0 or (x == 0.0 and not allow_zero):
         shown = f"{x:g} {unit}" if unit else f"{x:g}"
-        raise ConfigurationError(f"{name} = {shown} must be > 0", key=name)
+        raise ConfigurationError(f"{name} = {shown} must be {'≥' if allow_zero else '>'} 0",
+                                 key=name)
     return x
+
+
+def readonly(value: Any, dtype: Any = float) -> np.ndarray:
+    """A read-only copy of ``value`` as an array (no validation: for values
+    already checked, or computed)."""
+    out = np.array(value, dtype=dtype)
+    out.setflags(write=False)
+    return out
 
 
 def check_rotation(R: np.ndarray, tolerance: float = ROTATION_TOLERANCE) -> None:
@@ -129,3 +146,19 @@ def _shape_text(shape: tuple[int | None, ...]) -> str:
     if len(parts) == 1:
         return f"({parts[0]},)"
     return "(" + ", ".join(parts) + ")"
+
+
+def is_number(value: Any, low: float = -math.inf, strict: bool = False) -> bool:
+    """Whether ``value`` is a finite real (not a bool) ≥ ``low`` (> when ``strict``)."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        return False
+    return value > low if strict else value >= low
+
+
+def is_vector(value: Any, n: int = 3) -> bool:
+    """Whether ``value`` is a sequence of ``n`` finite reals."""
+    try:
+        v = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return False
+    return v.shape == (n,) and bool(np.all(np.isfinite(v)))

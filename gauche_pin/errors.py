@@ -1,18 +1,22 @@
-"""Exceptions raised by gauche_pin.
+"""Every exception gauche_pin raises: the error catalogue.
 
 Every error derives from :class:`GauchePinError` and mixes in the builtin
 exception a caller would naturally catch (``ValueError`` for bad input,
-``RuntimeError`` for a numerical method that did not converge, ...). Each one
-carries the offending data as attributes, and its message names the value and
-the limit that was violated.
+``RuntimeError`` for a method that did not converge, ``ConnectionError`` for
+a lost link, ...). Each carries the offending data as attributes, and its
+message names the value and the limit that was violated.
+
+Every class initialises through :meth:`GauchePinError.__init__` with its
+message and its data as keywords; that is also how it pickles (across
+processes, e.g. from a Dask worker or over the robot link), whatever its own
+constructor's signature. This module imports nothing from the rest of the
+package: the one object it refers to from above (a forward-kinematics
+result) is typed by the small :class:`PoseResult` protocol.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .kinematics.forward import FKResult
+from typing import Any, Protocol
 
 __all__ = [
     "ConfigurationError",
@@ -23,28 +27,62 @@ __all__ = [
     "InfeasibleLegLengthsError",
     "InputShapeError",
     "InvalidPoseError",
+    "LinkError",
+    "LinkTimeoutError",
     "MissingFileError",
+    "MissingOptionalDependencyError",
     "NonFiniteError",
+    "NotALineError",
     "NotARotationError",
+    "PoseResult",
+    "ProtocolError",
+    "RobotClosedError",
     "SimulationDivergedError",
     "SingularPoseError",
     "StrokeLimitError",
+    "StrokeLimitFKError",
+    "UnsafeMoveError",
+    "ViewerClosedError",
 ]
+
+
+class PoseResult(Protocol):
+    """What an error needs of a forward-kinematics result
+    (:class:`gauche_pin.kinematics.FKResult`)."""
+
+    converged: bool
+    residual: float
+    iterations: int
+    method: str
+
+
+def _rebuild(cls: type[GauchePinError], message: str, data: dict[str, Any]) -> GauchePinError:
+    """Unpickle an error without calling its own constructor."""
+    error = cls.__new__(cls)
+    GauchePinError.__init__(error, message, **data)
+    return error
 
 
 class GauchePinError(Exception):
     """Base class of every error raised by gauche_pin.
 
-    Subclasses with their own constructor arguments record them in
-    ``_init_args`` so that the errors pickle (e.g. across processes).
+    Args:
+        message: the text of the error.
+        **data: the offending values, set as attributes of the same names.
     """
 
-    _init_args: tuple[Any, ...] | None = None
+    def __init__(self, message: str = "", /, **data: Any) -> None:
+        Exception.__init__(self, message)
+        for key, value in data.items():
+            setattr(self, key, value)
+        self._message = message
+        self._data = data
 
     def __reduce__(self) -> Any:
-        if self._init_args is not None:
-            return (type(self), self._init_args)
-        return super().__reduce__()
+        return (_rebuild, (type(self), self._message, self._data))
+
+
+# -- bad input -----------------------------------------------------------------------
 
 
 class InputShapeError(GauchePinError, ValueError):
@@ -57,11 +95,9 @@ class InputShapeError(GauchePinError, ValueError):
     """
 
     def __init__(self, name: str, shape: tuple[int, ...], expected: str) -> None:
-        self._init_args = (name, shape, expected)
-        self.name = name
-        self.shape = tuple(shape)
-        self.expected = expected
-        super().__init__(f"{name} has shape {self.shape}, expected {expected}")
+        shape = tuple(shape)
+        GauchePinError.__init__(self, f"{name} has shape {shape}, expected {expected}",
+                                name=name, shape=shape, expected=expected)
 
 
 class NonFiniteError(GauchePinError, ValueError):
@@ -73,10 +109,8 @@ class NonFiniteError(GauchePinError, ValueError):
     """
 
     def __init__(self, name: str, value: Any) -> None:
-        self._init_args = (name, value)
-        self.name = name
-        self.value = value
-        super().__init__(f"{name} must be finite, got {value!r}")
+        GauchePinError.__init__(self, f"{name} must be finite, got {value!r}", name=name,
+                                value=value)
 
 
 class NotARotationError(GauchePinError, ValueError):
@@ -89,19 +123,13 @@ class NotARotationError(GauchePinError, ValueError):
         tolerance: The tolerance on the orthogonality error.
     """
 
-    def __init__(
-        self, matrix: Any, orthogonality_error: float, determinant: float, tolerance: float
-    ) -> None:
-        self._init_args = (matrix, orthogonality_error, determinant, tolerance)
-        self.matrix = matrix
-        self.orthogonality_error = orthogonality_error
-        self.determinant = determinant
-        self.tolerance = tolerance
-        super().__init__(
-            "rotation matrix is not in SO(3): max|RᵀR − I| = "
+    def __init__(self, matrix: Any, orthogonality_error: float, determinant: float,
+                 tolerance: float) -> None:
+        GauchePinError.__init__(
+            self, "rotation matrix is not in SO(3): max|RᵀR − I| = "
             f"{orthogonality_error:.3g} (limit {tolerance:.1g}), det R = {determinant:.6g} "
-            "(must be +1)"
-        )
+            "(must be +1)", matrix=matrix, orthogonality_error=orthogonality_error,
+            determinant=determinant, tolerance=tolerance)
 
 
 class InvalidPoseError(GauchePinError, ValueError):
@@ -110,6 +138,72 @@ class InvalidPoseError(GauchePinError, ValueError):
 
 class GeometryError(GauchePinError, ValueError):
     """A platform geometry is invalid (coincident joints, bad stroke, ...)."""
+
+
+class NotALineError(GauchePinError, ValueError):
+    """A 6-vector given as a line is not one (zero direction, or p·q ≠ 0).
+
+    Attributes:
+        index: Row of the offending line (0-based).
+        value: The measured quantity (|p|, or |p·q|/(|p|·|q|)).
+        limit: The limit it violates.
+        what: Which condition failed.
+    """
+
+    def __init__(self, index: int, value: float, limit: float, what: str) -> None:
+        GauchePinError.__init__(self, f"line {index}: {what} = {value:.3g} (limit {limit:.3g})",
+                                index=index, value=value, limit=limit, what=what)
+
+
+class ConfigurationError(GauchePinError, ValueError):
+    """A configuration file or parameter set is malformed.
+
+    Attributes:
+        message: The message without the source and key prefix.
+        source: File (or other source) holding the configuration.
+        key: The offending key, dotted for nested tables.
+    """
+
+    def __init__(self, message: str, source: str | None = None, key: str | None = None) -> None:
+        where = ""
+        if source is not None:
+            where += f"{source}: "
+        if key is not None:
+            where += f"key {key!r}: "
+        GauchePinError.__init__(self, where + message, message=message, source=source, key=key)
+
+
+class MissingFileError(GauchePinError, FileNotFoundError):
+    """A file the library needs does not exist.
+
+    Attributes:
+        path: The missing path.
+        what: What the file is (``"task file"``, ...).
+    """
+
+    def __init__(self, path: str, what: str = "file") -> None:
+        GauchePinError.__init__(self, f"{what} not found: {path}", path=path, what=what)
+
+
+class MissingOptionalDependencyError(GauchePinError, ImportError):
+    """An optional package is not installed.
+
+    Attributes:
+        package: the missing package's import name (``"meshcat"``); also
+            ``name``, as for any ImportError.
+        requirement: what to install (``"meshcat>=0.3.2,<0.4"``).
+        feature: what needs it (``"the browser viewer"``).
+    """
+
+    def __init__(self, package: str, requirement: str,
+                 feature: str = "the browser viewer") -> None:
+        GauchePinError.__init__(
+            self, f"{feature} needs {package}, which is not installed: "
+            f"pip install '{requirement}'", package=package, requirement=requirement,
+            feature=feature, name=package)
+
+
+# -- limits ----------------------------------------------------------------------------
 
 
 class StrokeLimitError(GauchePinError, ValueError):
@@ -122,14 +216,9 @@ class StrokeLimitError(GauchePinError, ValueError):
     """
 
     def __init__(self, leg: int, value: float, limits: tuple[float, float]) -> None:
-        self._init_args = (leg, value, limits)
-        self.leg = leg
-        self.value = value
-        self.limits = limits
-        super().__init__(
-            f"leg {leg} length {value:.6g} m is outside its stroke "
-            f"[{limits[0]:.6g}, {limits[1]:.6g}] m"
-        )
+        GauchePinError.__init__(
+            self, f"leg {leg} length {value:.6g} m is outside its stroke "
+            f"[{limits[0]:.6g}, {limits[1]:.6g}] m", leg=leg, value=value, limits=limits)
 
 
 class SingularPoseError(GauchePinError, ValueError):
@@ -138,17 +227,32 @@ class SingularPoseError(GauchePinError, ValueError):
     Attributes:
         condition_number: Condition number of the inverse Jacobian at the pose.
         limit: The largest condition number accepted.
+        what: The operation, or ``""``.
     """
 
     def __init__(self, condition_number: float, limit: float, what: str = "") -> None:
-        self._init_args = (condition_number, limit, what)
-        self.condition_number = condition_number
-        self.limit = limit
         prefix = f"{what}: " if what else ""
-        super().__init__(
-            f"{prefix}pose is singular: condition number of the inverse Jacobian "
-            f"{condition_number:.3g} exceeds {limit:.1g}"
-        )
+        GauchePinError.__init__(
+            self, f"{prefix}pose is singular: condition number of the inverse Jacobian "
+            f"{condition_number:.3g} exceeds {limit:.1g}", condition_number=condition_number,
+            limit=limit, what=what)
+
+
+class UnsafeMoveError(GauchePinError, RuntimeError):
+    """A robot refused or stopped a move because it was unsafe.
+
+    Attributes:
+        reason: short machine-readable reason (``"out_of_stroke"``,
+            ``"force"``, ``"timeout"``, ...).
+        value: the offending value (a force [N], a length [m], a time [s]).
+        limit: the limit it violates, same unit.
+    """
+
+    def __init__(self, message: str, reason: str, value: Any = None, limit: Any = None) -> None:
+        GauchePinError.__init__(self, message, reason=reason, value=value, limit=limit)
+
+
+# -- numerical failures ----------------------------------------------------------------
 
 
 class SimulationDivergedError(GauchePinError, FloatingPointError):
@@ -163,14 +267,10 @@ class SimulationDivergedError(GauchePinError, FloatingPointError):
     """
 
     def __init__(self, time: float, quantity: str, value: Any, limit: str = "") -> None:
-        self._init_args = (time, quantity, value, limit)
-        self.time = time
-        self.quantity = quantity
-        self.value = value
-        self.limit = limit
         hint = f"; {limit}" if limit else ""
-        super().__init__(f"simulation diverged at t = {time:.6g} s: {quantity} are not finite "
-                         f"({value!r}){hint}")
+        GauchePinError.__init__(
+            self, f"simulation diverged at t = {time:.6g} s: {quantity} are not finite "
+            f"({value!r}){hint}", time=time, quantity=quantity, value=value, limit=limit)
 
 
 class ConvergenceError(GauchePinError, RuntimeError):
@@ -187,47 +287,82 @@ class ForwardKinematicsError(ConvergenceError):
             ``"max_iterations"``, ``"out_of_stroke"``, ``"infeasible"``).
     """
 
-    def __init__(self, message: str, result: FKResult | None, reason: str) -> None:
-        self._init_args = (message, result, reason)
-        self.result = result
-        self.reason = reason
-        super().__init__(message)
+    def __init__(self, message: str, result: PoseResult | None, reason: str) -> None:
+        GauchePinError.__init__(self, message, result=result, reason=reason)
 
 
 class InfeasibleLegLengthsError(ForwardKinematicsError, ValueError):
     """The leg lengths cannot be assembled, or are outside the strokes."""
 
 
-class ConfigurationError(GauchePinError, ValueError):
-    """A configuration file or parameter set is malformed.
+class StrokeLimitFKError(InfeasibleLegLengthsError, StrokeLimitError):
+    """Forward kinematics was given a leg length outside the stroke.
 
-    Attributes:
-        message: The message without the source and key prefix.
-        source: File (or other source) holding the configuration.
-        key: The offending key, dotted for nested tables.
+    Both an :class:`InfeasibleLegLengthsError` (so a
+    :class:`ForwardKinematicsError`, with ``result`` None and ``reason``
+    ``"out_of_stroke"``) and a :class:`StrokeLimitError` (``leg``, ``value``,
+    ``limits``).
     """
 
-    def __init__(self, message: str, source: str | None = None, key: str | None = None) -> None:
-        self._init_args = (message, source, key)
-        self.message = message
-        self.source = source
-        self.key = key
-        where = ""
-        if source is not None:
-            where += f"{source}: "
-        if key is not None:
-            where += f"key {key!r}: "
-        super().__init__(where + message)
+    def __init__(self, leg: int, value: float, limits: tuple[float, float]) -> None:
+        GauchePinError.__init__(
+            self, f"forward kinematics: leg {leg} length {value:.6g} m is outside its stroke "
+            f"[{limits[0]:.6g}, {limits[1]:.6g}] m", leg=leg, value=value, limits=limits,
+            result=None, reason="out_of_stroke")
 
 
-class MissingFileError(GauchePinError, FileNotFoundError):
-    """A file the library needs does not exist.
+# -- robots and their links ------------------------------------------------------------
+
+
+class LinkError(GauchePinError, ConnectionError):
+    """The link to a robot is lost, refused or broken.
 
     Attributes:
-        path: The missing path.
+        robot: which robot (``"tcp://127.0.0.1:8765"``, ``"emulator"``, ...).
+        reason: short machine-readable reason (``"closed"``, ``"refused"``,
+            ``"busy"``, ``"token"``, ``"protocol"``, ``"timeout"``, ...).
     """
 
-    def __init__(self, path: str, what: str = "file") -> None:
-        self._init_args = (path, what)
-        self.path = path
-        super().__init__(f"{what} not found: {path}")
+    def __init__(self, message: str, robot: str = "", reason: str = "lost") -> None:
+        where = f"{robot}: " if robot else ""
+        GauchePinError.__init__(self, where + message, robot=robot, reason=reason)
+
+
+class LinkTimeoutError(LinkError, TimeoutError):
+    """A robot did not answer in time.
+
+    Attributes:
+        timeout: how long was waited [s].
+    """
+
+    def __init__(self, message: str, robot: str = "", timeout: float = 0.0) -> None:
+        where = f"{robot}: " if robot else ""
+        GauchePinError.__init__(self, f"{where}{message} (no answer within {timeout:g} s)",
+                                robot=robot, reason="timeout", timeout=timeout)
+
+
+class RobotClosedError(LinkError):
+    """A robot was used after :meth:`~gauche_pin.hardware.Robot.close`."""
+
+    def __init__(self, robot: str = "") -> None:
+        where = f"{robot}: " if robot else ""
+        GauchePinError.__init__(self, f"{where}the robot is closed", robot=robot,
+                                reason="closed")
+
+
+class ProtocolError(GauchePinError, ValueError):
+    """A malformed or unexpected message on the robot link's wire.
+
+    Attributes:
+        code: short machine-readable code (``"truncated"``, ``"magic"``,
+            ``"unknown_type"``, ``"range"``, ``"token"``, ...).
+        detail: what was wrong, with the value and the limit.
+    """
+
+    def __init__(self, code: str, detail: str) -> None:
+        GauchePinError.__init__(self, f"protocol error ({code}): {detail}", code=code,
+                                detail=detail)
+
+
+class ViewerClosedError(GauchePinError, RuntimeError):
+    """A closed :class:`~gauche_pin.viz.Viewer` was asked to draw."""

@@ -20,8 +20,9 @@ import numpy as np
 import pinocchio as pin
 
 from ._checks import as_array, as_scalar
-from .errors import GeometryError
+from .errors import GauchePinError, GeometryError
 from .geometry import Family, Geometry, mirror_plane
+from .spec import MAIN_GAUCHE_LEGS, LegSpec
 
 __all__ = ["main_gauche", "mssm", "regular", "ssm", "tssm"]
 
@@ -49,13 +50,11 @@ MAIN_GAUCHE_NOMINAL_HEIGHT = 50.99 * CM
 #: Nominal height used by the report's chapter 3 tests (Table 3.1) [m].
 CHAPTER3_NOMINAL_HEIGHT = 40.0 * CM
 
-#: Leg stroke assumed for the main gauche [m]. The report does not state it;
-#: this range holds the whole workspace it uses (x, y ∈ ±8 cm, angles ±15°,
-#: z = 40-56 cm) with margin. It is an assumption, documented as such.
-MAIN_GAUCHE_STROKE = (0.35, 0.60)
-
-#: Damper stiffness k = 800 N/cm (§4.2) [N/m].
-MAIN_GAUCHE_DAMPER_STIFFNESS = 8.0e4
+#: Leg stroke assumed for the main gauche [m] (``MAIN_GAUCHE_LEGS.stroke``).
+#: The report does not state it; this range holds the whole workspace it
+#: uses (x, y ∈ ±8 cm, angles ±15°, z = 40-56 cm) with margin. It is an
+#: assumption, documented as such.
+MAIN_GAUCHE_STROKE = MAIN_GAUCHE_LEGS.stroke
 
 
 def _rz(angle: float) -> np.ndarray:
@@ -92,8 +91,7 @@ def main_gauche(as_printed: bool = False) -> Geometry:
             A,
             B,
             _level_pose(CHAPTER3_NOMINAL_HEIGHT),
-            stroke=MAIN_GAUCHE_STROKE,
-            damper_stiffness=MAIN_GAUCHE_DAMPER_STIFFNESS,
+            legs=MAIN_GAUCHE_LEGS,
             name="main gauche (as printed)",
             family="ssm",
         )
@@ -109,8 +107,7 @@ def main_gauche(as_printed: bool = False) -> Geometry:
         A,
         B,
         _level_pose(MAIN_GAUCHE_NOMINAL_HEIGHT),
-        stroke=MAIN_GAUCHE_STROKE,
-        damper_stiffness=MAIN_GAUCHE_DAMPER_STIFFNESS,
+        legs=MAIN_GAUCHE_LEGS,
         name="main gauche",
         family="ssm",
     )
@@ -121,7 +118,7 @@ def _finish(
     B: np.ndarray,
     height: float,
     stroke: tuple[float, float] | None,
-    damper_stiffness: float,
+    legs: LegSpec,
     name: str,
     family: Family,
 ) -> Geometry:
@@ -133,8 +130,13 @@ def _finish(
         d = B + pose.translation - A
         rho = np.linalg.norm(d, axis=1)
         stroke = (0.5 * float(rho.min()), 1.5 * float(rho.max()))
-    return Geometry(A, B, pose, stroke=stroke, damper_stiffness=damper_stiffness,
-                    name=name, family=family)
+    if not isinstance(legs, LegSpec):
+        raise GeometryError(f"legs must be a LegSpec, got {legs!r}")
+    try:
+        legs = legs.replace(stroke=stroke)
+    except GauchePinError as exc:
+        raise GeometryError(f"invalid stroke: {exc}") from exc
+    return Geometry(A, B, pose, legs=legs, name=name, family=family)
 
 
 def ssm(
@@ -143,7 +145,7 @@ def ssm(
     height: float,
     *,
     stroke: tuple[float, float] | None = None,
-    damper_stiffness: float = MAIN_GAUCHE_DAMPER_STIFFNESS,
+    legs: LegSpec = MAIN_GAUCHE_LEGS,
     name: str = "SSM",
 ) -> Geometry:
     """Symmetric simplified manipulator: legs 1-3 given, legs 4-6 mirrored.
@@ -157,7 +159,7 @@ def ssm(
             frame [m].
         height: nominal height of C above the base [m].
         stroke: leg stroke [m]; default 0.5-1.5 times the nominal lengths.
-        damper_stiffness: [N/m].
+        legs: the legs' hardware (its stroke replaced by ``stroke``).
         name: a label.
 
     Raises:
@@ -169,7 +171,7 @@ def ssm(
     mirror = np.array([-1.0, 1.0, 1.0])
     A = np.vstack([a, (a * mirror)[::-1]])
     B = np.vstack([b, (b * mirror)[::-1]])
-    return _finish(A, B, height, stroke, damper_stiffness, name, "ssm")
+    return _finish(A, B, height, stroke, legs, name, "ssm")
 
 
 def _half(value: Any, name: str) -> np.ndarray:
@@ -206,7 +208,7 @@ def tssm(
     height: float,
     *,
     stroke: tuple[float, float] | None = None,
-    damper_stiffness: float = MAIN_GAUCHE_DAMPER_STIFFNESS,
+    legs: LegSpec = MAIN_GAUCHE_LEGS,
     name: str = "TSSM",
 ) -> Geometry:
     """Triangular SSM from eqs 5.7-5.14 (RR-1003 §5.1.2, Fig. 5.2).
@@ -227,7 +229,7 @@ def tssm(
         v: angle v [rad]; v = 0 merges base joints too (use :func:`mssm`).
         height: nominal height of C above the base [m].
         stroke: leg stroke [m]; default 0.5-1.5 times the nominal lengths.
-        damper_stiffness: [N/m].
+        legs: the legs' hardware (its stroke replaced by ``stroke``).
         name: a label.
 
     Raises:
@@ -237,7 +239,7 @@ def tssm(
     R_, r_, u_, v_ = (as_scalar(x, n) for x, n in ((R, "R"), (r, "r"), (u, "u"), (v, "v")))
     _check_radii(R_, r_)
     A, B = _tssm_points(R_, r_, u_, v_)
-    return _finish(A, B, height, stroke, damper_stiffness, name, "tssm")
+    return _finish(A, B, height, stroke, legs, name, "tssm")
 
 
 def mssm(
@@ -247,7 +249,7 @@ def mssm(
     height: float,
     *,
     stroke: tuple[float, float] | None = None,
-    damper_stiffness: float = MAIN_GAUCHE_DAMPER_STIFFNESS,
+    legs: LegSpec = MAIN_GAUCHE_LEGS,
     name: str = "MSSM",
 ) -> Geometry:
     """Minimal SSM: the :func:`tssm` with v = 0 (RR-1003 notation, §5.2).
@@ -263,7 +265,7 @@ def mssm(
     R_, r_, u_ = (as_scalar(x, n) for x, n in ((R, "R"), (r, "r"), (u, "u")))
     _check_radii(R_, r_)
     A, B = _tssm_points(R_, r_, u_, 0.0)
-    return _finish(A, B, height, stroke, damper_stiffness, name, "mssm")
+    return _finish(A, B, height, stroke, legs, name, "mssm")
 
 
 def regular(
@@ -274,7 +276,7 @@ def regular(
     base_offset: float = 0.0,
     platform_offset: float = 0.0,
     stroke: tuple[float, float] | None = None,
-    damper_stiffness: float = MAIN_GAUCHE_DAMPER_STIFFNESS,
+    legs: LegSpec = MAIN_GAUCHE_LEGS,
     name: str = "regular SSM",
 ) -> Geometry:
     """Joints spaced regularly every 60° on two circles (RR-1003 §5.4.1.1).
@@ -306,7 +308,7 @@ def regular(
     A = R_ * np.column_stack([np.cos(a), np.sin(a), np.zeros(6)])
     B = r_ * np.column_stack([np.cos(b), np.sin(b), np.zeros(6)])
     family: Family = "ssm" if mirror_plane(A, B) is not None else "general"
-    return _finish(A, B, height, stroke, damper_stiffness, name, family)
+    return _finish(A, B, height, stroke, legs, name, family)
 
 
 def _check_radii(R: float, r: float) -> None:

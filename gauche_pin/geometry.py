@@ -16,8 +16,9 @@ from typing import Any, Literal
 import numpy as np
 import pinocchio as pin
 
-from ._checks import as_array, as_scalar, split_pose
-from .errors import GeometryError
+from ._checks import as_array, frozen_array, split_pose
+from .errors import GauchePinError, GeometryError
+from .spec import MAIN_GAUCHE_LEGS, LegSpec
 
 __all__ = ["FAMILIES", "Family", "Geometry"]
 
@@ -65,12 +66,6 @@ class _ReadOnlyPose:
         object.__setattr__(obj, self._slot, H)
 
 
-def _frozen_points(value: Any, name: str) -> np.ndarray:
-    arr = np.array(as_array(value, name, (6, 3)), dtype=float)
-    arr.setflags(write=False)
-    return arr
-
-
 @dataclasses.dataclass(frozen=True, eq=False)
 class Geometry:
     """Immutable geometry of a six-leg platform, in SI units.
@@ -81,23 +76,23 @@ class Geometry:
             frame (origin at the platform centre C) [m].
         nominal_pose: the platform's nominal pose (centred, level, nominal
             height) as a :class:`pinocchio.SE3`; each access returns a copy.
-        stroke: (min, max) leg length A_i B_i over the stroke, the same for
-            every leg [m].
-        damper_stiffness: stiffness k of the elastic damper in series in each
-            leg [N/m] (800 N/cm = 8e4 N/m on the main gauche, §4.2).
+        legs: the legs' hardware (:class:`~gauche_pin.spec.LegSpec`): stroke,
+            jack speed and force limits, sensor range, ADCs, damper stiffness;
+            the same for every leg. :attr:`stroke` and
+            :attr:`damper_stiffness` read it.
         name: a label.
         family: joint-coincidence family, one of :data:`FAMILIES`; it is
             checked on construction (and on :func:`dataclasses.replace`).
 
     ``dataclasses.replace(g, base_points=..., platform_points=...)`` gives a
-    new, validated platform. Arrays are read-only.
+    new, validated platform, and :meth:`with_legs` one with other leg
+    hardware. Arrays are read-only.
     """
 
     base_points: np.ndarray
     platform_points: np.ndarray
     nominal_pose: pin.SE3 = _ReadOnlyPose()  # type: ignore[assignment]
-    stroke: tuple[float, float] = (0.35, 0.60)
-    damper_stiffness: float = 8.0e4
+    legs: LegSpec = MAIN_GAUCHE_LEGS
     name: str = "custom"
     family: Family = "general"
     # Derived arrays for the kinematics kernels (internal, set in __post_init__).
@@ -111,23 +106,11 @@ class Geometry:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        set_(self, "base_points", _frozen_points(self.base_points, "base_points"))
-        set_(self, "platform_points", _frozen_points(self.platform_points, "platform_points"))
-        stroke = as_array(self.stroke, "stroke", (2,))
-        if not 0.0 < stroke[0] < stroke[1]:
-            raise GeometryError(
-                f"stroke must satisfy 0 < min < max, got [{stroke[0]:.6g}, {stroke[1]:.6g}] m"
-            )
-        set_(self, "stroke", (float(stroke[0]), float(stroke[1])))
-        k = as_scalar(self.damper_stiffness, "damper_stiffness")
-        if k <= 0.0:
-            raise GeometryError(f"damper_stiffness must be > 0 N/m, got {k:.6g}")
-        set_(self, "damper_stiffness", k)
-        travel = 2.0 * self.max_damper_deflection
-        if stroke[1] - stroke[0] <= travel:
-            raise GeometryError(
-                f"stroke [{stroke[0]:.6g}, {stroke[1]:.6g}] m is shorter than the damper "
-                f"travel {travel:.6g} m (±150 daN / k)")
+        set_(self, "base_points", frozen_array(self.base_points, "base_points", (6, 3)))
+        set_(self, "platform_points",
+             frozen_array(self.platform_points, "platform_points", (6, 3)))
+        if not isinstance(self.legs, LegSpec):
+            raise GeometryError(f"legs must be a LegSpec, got {self.legs!r}")
         if not isinstance(self.name, str):
             raise GeometryError(f"name must be a string, got {self.name!r}")
         if self.family not in FAMILIES:
@@ -216,9 +199,34 @@ class Geometry:
         return self.leg_lengths(self.nominal_pose)
 
     @property
+    def stroke(self) -> tuple[float, float]:
+        """(min, max) leg length A_iB_i over the stroke [m] (``legs.stroke``)."""
+        return self.legs.stroke
+
+    @property
+    def damper_stiffness(self) -> float:
+        """Stiffness k of each leg's elastic damper [N/m] (``legs.damper_stiffness``;
+        800 N/cm on the main gauche, §4.2)."""
+        return self.legs.damper_stiffness
+
+    @property
     def max_damper_deflection(self) -> float:
-        """Damper deflection reached at the 150 daN actuator limit [m]."""
-        return 1500.0 / self.damper_stiffness
+        """Damper deflection at the jacks' force limit [m] (``legs``)."""
+        return self.legs.max_damper_deflection
+
+    def with_legs(self, **changes: Any) -> Geometry:
+        """The same platform with some :class:`~gauche_pin.spec.LegSpec` fields
+        changed, e.g. ``g.with_legs(damper_stiffness=5e4)``.
+
+        Raises:
+            GeometryError: the new legs are invalid, or the nominal pose
+                leaves their stroke.
+        """
+        try:
+            legs = dataclasses.replace(self.legs, **changes)
+        except (GauchePinError, TypeError) as exc:
+            raise GeometryError(f"invalid legs: {exc}") from exc
+        return dataclasses.replace(self, legs=legs)
 
     def out_of_stroke(self, rho: Any) -> np.ndarray:
         """Indices (0-based) of legs whose length lies outside :attr:`stroke`."""
@@ -247,8 +255,7 @@ class Geometry:
             np.array_equal(self.base_points, other.base_points)
             and np.array_equal(self.platform_points, other.platform_points)
             and np.array_equal(self._nominal_pose, other._nominal_pose)
-            and self.stroke == other.stroke
-            and self.damper_stiffness == other.damper_stiffness
+            and self.legs == other.legs
             and self.name == other.name
             and self.family == other.family
         )
@@ -259,8 +266,7 @@ class Geometry:
                 (self.base_points + 0.0).tobytes(),
                 (self.platform_points + 0.0).tobytes(),
                 (self._nominal_pose + 0.0).tobytes(),
-                self.stroke,
-                self.damper_stiffness,
+                self.legs,
                 self.name,
                 self.family,
             )

@@ -51,7 +51,7 @@
     <child link="leg1_rod"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="0.36874999999999997" upper="0.5812499999999999" effort="1500" velocity="0.02"/>
+    <limit lower="0.36874999999999997" upper="0.5812499999999999" effort="1500.0" velocity="0.02"/>
   </joint>
   <link name="leg1_tip">
     <inertial>
@@ -65,7 +65,7 @@
     <child link="leg1_tip"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.01875" upper="0.01875" effort="1500" velocity="1"/>
+    <limit lower="-0.01875" upper="0.01875" effort="1500.0" velocity="1"/>
   </joint>
   <link name="platform_B1"/>
   <joint name="platform_to_B1" type="fixed">
@@ -108,7 +108,7 @@
     <child link="leg2_rod"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="0.36874999999999997" upper="0.5812499999999999" effort="1500" velocity="0.02"/>
+    <limit lower="0.36874999999999997" upper="0.5812499999999999" effort="1500.0" velocity="0.02"/>
   </joint>
   <link name="leg2_tip">
     <inertial>
@@ -122,7 +122,7 @@
     <child link="leg2_tip"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.01875" upper="0.01875" effort="1500" velocity="1"/>
+    <limit lower="-0.01875" upper="0.01875" effort="1500.0" velocity="1"/>
   </joint>
   <link name="platform_B2"/>
   <joint name="platform_to_B2" type="fixed">
@@ -165,7 +165,7 @@
     <child link="leg3_rod"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="0.36874999999999997" upper="0.5812499999999999" effort="1500" velocity="0.02"/>
+    <limit lower="0.36874999999999997" upper="0.5812499999999999" effort="1500.0" velocity="0.02"/>
   </joint>
   <link name="leg3_tip">
     <inertial>
@@ -179,7 +179,7 @@
     <child link="leg3_tip"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.01875" upper="0.01875" effort="1500" velocity="1"/>
+    <limit lower="-0.01875" upper="0.01875" effort="1500.0" velocity="1"/>
   </joint>
   <link name="platform_B3"/>
   <joint name="platform_to_B3" type="fixed">
@@ -222,7 +222,7 @@
     <child link="leg4_rod"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="0.36874999999999997" upper="0.5812499999999999" effort="1500" velocity="0.02"/>
+    <limit lower="0.36874999999999997" upper="0.5812499999999999" effort="1500.0" velocity="0.02"/>
   </joint>
   <link name="leg4_tip">
     <inertial>
@@ -236,7 +236,7 @@
     <child link="leg4_tip"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.01875" upper="0.01875" effort="1500" velocity="1"/>
+    <limit lower="-0.01875" upper="0.01875" effort="1500.0" velocity="1"/>
   </joint>
   <link name="platform_B4"/>
   <joint name="platform_to_B4" type="fixed">
@@ -279,7 +279,7 @@
     <child link="leg5_rod"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="0.36874999999999997" upper="0.5812499999999999" effort="1500" velocity="0.02"/>
+    <limit lower="0.36874999999999997" upper="0.5812499999999999" effort="1500.0" velocity="0.02"/>
   </joint>
   <link name="leg5_tip">
     <inertial>
@@ -293,7 +293,7 @@
     <child link="leg5_tip"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.01875" upper="0.01875" effort="1500" velocity="1"/>
+    <limit lower="-0.01875" upper="0.01875" effort="1500.0" velocity="1"/>
   </joint>
   <link name="platform_B5"/>
   <joint name="platform_to_B5" type="fixed">
@@ -336,7 +336,7 @@
     <child link="leg6_rod"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="0.36874999999999997" upper="0.5812499999999999" effort="1500" velocity="0.02"/>
+    <limit lower="0.36874999999999997" upper="0.5812499999999999" effort="1500.0" velocity="0.02"/>
   </joint>
   <link name="leg6_tip">
     <inertial>
@@ -350,7 +350,7 @@
     <child link="leg6_tip"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.01875" upper="0.01875" effort="1500" velocity="1"/>
+    <limit lower="-0.01875" upper="0.01875" effort="1500.0" velocity="1"/>
   </joint>
   <link name="platform_B6"/>
   <joint name="platform_to_B6" type="fixed">

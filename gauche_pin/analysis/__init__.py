@@ -14,11 +14,8 @@ function says so (``*_to_report``, ``report_values``).
 from .atlas import COORDINATES, QUANTITIES, Atlas, Extremum, Quantity, atlas, grid_axis, quantity
 from .plots import REPORT_FIGURES, ReportFigure, plot_atlas, report_figure
 from .quantities import (
-    ADC_FORCE_COUNT,
     AXES,
-    DAMPER_STIFFNESS,
-    LEG_FORCE_LIMIT,
-    LEG_SPEED_LIMIT,
+    REPORT_FORCE_COUNT,
     StiffnessModes,
     compliance,
     compliance_of,
@@ -54,14 +51,11 @@ from .singularity import (
 )
 
 __all__ = [
-    "ADC_FORCE_COUNT",
     "AXES",
     "COORDINATES",
-    "DAMPER_STIFFNESS",
-    "LEG_FORCE_LIMIT",
-    "LEG_SPEED_LIMIT",
     "QUANTITIES",
     "REPORT_FIGURES",
+    "REPORT_FORCE_COUNT",
     "Atlas",
     "Extremum",
     "LineSetClass",

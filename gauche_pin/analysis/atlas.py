@@ -33,10 +33,6 @@ from ..geometry import Geometry
 from ..kinematics._kernels import jinv_batch_from, legs_batch
 from ..poses import euler_to_rotation, pose_to_coordinates
 from .quantities import (
-    ADC_FORCE_COUNT,
-    DAMPER_STIFFNESS,
-    LEG_FORCE_LIMIT,
-    LEG_SPEED_LIMIT,
     _inverse,
     characteristic_length,
     condition_number_of,
@@ -360,9 +356,9 @@ def grid_poses(axes: Sequence[str], grid: tuple[np.ndarray, np.ndarray], base: n
 
 
 def atlas(geometry: Geometry, name: str, axes: Any = ("x", "y"), ranges: Any = None, *,
-          n: Any = 20, grid: Any = None, base: Any = None, k: float = DAMPER_STIFFNESS,
-          leg_speed: float = LEG_SPEED_LIMIT, leg_force: float = LEG_FORCE_LIMIT,
-          count: float = ADC_FORCE_COUNT, length: float | None = None) -> Atlas:
+          n: Any = 20, grid: Any = None, base: Any = None, k: float | None = None,
+          leg_speed: float | None = None, leg_force: float | None = None,
+          count: float | None = None, length: float | None = None) -> Atlas:
     """Map the quantity ``name`` over two pose coordinates.
 
     Args:
@@ -379,10 +375,14 @@ def atlas(geometry: Geometry, name: str, axes: Any = ("x", "y"), ranges: Any = N
             nominal pose. A pose is used as is when only positions are swept;
             to sweep an angle from a yawed pose with θ = 0, where Euler angles
             only define ψ ± φ, give coordinates.
-        k: leg stiffness for K and C [N/m].
-        leg_speed: leg speed limit for the velocities [m/s].
-        leg_force: leg force limit for the loads [N].
-        count: one ADC count of a leg force for the errors [N].
+        k: leg stiffness for K and C [N/m]; default the geometry's
+            (``geometry.legs.damper_stiffness``).
+        leg_speed: leg speed limit for the velocities [m/s]; default
+            ``geometry.legs.max_speed``.
+        leg_force: leg force limit for the loads [N]; default
+            ``geometry.legs.sensor_range``.
+        count: one ADC count of a leg force for the errors [N]; default
+            ``geometry.legs.force_count``.
         length: length scaling the moment columns of Jinv for the condition
             number [m]; default the platform radius
             (:func:`~gauche_pin.analysis.quantities.characteristic_length`).
@@ -417,6 +417,11 @@ def atlas(geometry: Geometry, name: str, axes: Any = ("x", "y"), ranges: Any = N
         b = as_array(base, "base", (6,)).copy()  # frozen below: never the caller's array
     if length is None:
         length = characteristic_length(geometry)
+    legs = geometry.legs
+    k = legs.damper_stiffness if k is None else k
+    leg_speed = legs.max_speed if leg_speed is None else leg_speed
+    leg_force = legs.sensor_range if leg_force is None else leg_force
+    count = legs.force_count if count is None else count
     params = _Params(as_positive(k, "k", "N/m"), as_positive(leg_speed, "leg_speed", "m/s"),
                      as_positive(leg_force, "leg_force", "N"), as_positive(count, "count", "N"),
                      as_positive(length, "length", "m"))

@@ -21,6 +21,7 @@ import numpy as np
 from ..errors import ConfigurationError
 from ..geometry import Geometry
 from .atlas import Atlas, atlas
+from .quantities import REPORT_FORCE_COUNT
 
 __all__ = ["REPORT_FIGURES", "ReportFigure", "plot_atlas", "report_figure"]
 
@@ -57,8 +58,10 @@ class ReportFigure:
         return f"fig_{self.number.replace('.', '_')}_{self.quantity}.png"
 
     def compute(self, geometry: Geometry) -> Atlas:
-        """This figure's atlas about the geometry's nominal pose."""
-        return atlas(geometry, self.quantity, self.axes, self.ranges, n=self.n)
+        """This figure's atlas about the geometry's nominal pose (force errors
+        with the report's rounded 0.15 N count, as its figures)."""
+        return atlas(geometry, self.quantity, self.axes, self.ranges, n=self.n,
+                     count=REPORT_FORCE_COUNT)
 
 
 _CM = 1e-2

@@ -35,11 +35,8 @@ from ..geometry import Geometry
 from ..kinematics import inverse_jacobian
 
 __all__ = [
-    "ADC_FORCE_COUNT",
     "AXES",
-    "DAMPER_STIFFNESS",
-    "LEG_FORCE_LIMIT",
-    "LEG_SPEED_LIMIT",
+    "REPORT_FORCE_COUNT",
     "StiffnessModes",
     "characteristic_length",
     "compliance",
@@ -66,14 +63,16 @@ AXES = ("x", "y", "z", "rx", "ry", "rz")
 """The order of the six axes of every quantity: translations of C, then
 rotations about axes through C, world axes."""
 
-DAMPER_STIFFNESS = 8e4
-"""The dampers' k = 800 N/cm [N/m] (§4.2)."""
-LEG_SPEED_LIMIT = 0.02
-"""The jacks' speed limit [m/s] (§2.3)."""
-LEG_FORCE_LIMIT = 300.0
-"""The force sensors' range [N] (30 daN, §2.3)."""
-ADC_FORCE_COUNT = 0.15
-"""One count of the force ADC [N] (§2.4.3)."""
+REPORT_FORCE_COUNT = 0.15
+"""The report's rounded force of one ADC count [N] ("about 0.15 N", §2.4.3),
+with which it computes its force errors; the hardware's own count is
+``geometry.legs.force_count`` (0.146 N on the main gauche), the default of
+:func:`force_error`."""
+
+# The hardware limits (k, the jacks' speed, the sensors' range, one ADC count)
+# are the platform's: ``geometry.legs`` (gauche_pin.spec.LegSpec). The
+# functions of a geometry read them there unless given; those of a bare
+# inverse Jacobian (``*_of``) take them as arguments.
 
 
 def _stack(Jinv: Any, name: str = "Jinv") -> np.ndarray:
@@ -90,20 +89,26 @@ def _jinv(geometry: Geometry, pose: Any) -> np.ndarray:
 # -- stiffness -------------------------------------------------------------------------
 
 
-def stiffness_of(Jinv: Any, k: float = DAMPER_STIFFNESS) -> np.ndarray:
-    """K = k·Jinvᵀ·Jinv, (N, 6, 6) [N/m, N/rad, N·m/rad] (§4.2)."""
+def stiffness_of(Jinv: Any, k: float) -> np.ndarray:
+    """K = k·Jinvᵀ·Jinv, (N, 6, 6) [N/m, N/rad, N·m/rad] for dampers of
+    stiffness ``k`` [N/m] (§4.2)."""
     A = _stack(Jinv)
     return as_positive(k, "k", "N/m") * np.einsum("nij,nik->njk", A, A)
 
 
-def stiffness(geometry: Geometry, pose: Any, k: float = DAMPER_STIFFNESS) -> np.ndarray:
+def stiffness(geometry: Geometry, pose: Any, k: float | None = None) -> np.ndarray:
     """Cartesian stiffness at C, (6, 6), ordered (x, y, z, rx, ry, rz), world
     axes [N/m, N/rad, N·m/rad]: the wrench at C for a small twist, with the
-    legs' dampers of stiffness ``k`` [N/m] (§4.2)."""
-    return stiffness_of(_jinv(geometry, pose), k)[0]
+    legs' dampers of stiffness ``k`` [N/m] (default the geometry's,
+    ``geometry.damper_stiffness``: 800 N/cm on the main gauche, §4.2)."""
+    return stiffness_of(_jinv(geometry, pose), _k(geometry, k))[0]
 
 
-def compliance_of(Jinv: Any, k: float = DAMPER_STIFFNESS) -> np.ndarray:
+def _k(geometry: Geometry, k: float | None) -> float:
+    return geometry.damper_stiffness if k is None else k
+
+
+def compliance_of(Jinv: Any, k: float) -> np.ndarray:
     """C = K⁻¹ = Jinv⁻¹·Jinv⁻ᵀ/k, (N, 6, 6) [m/N, 1/N, rad/(N·m)].
 
     Near a singular Jinv the compliance along the singular direction grows
@@ -114,10 +119,10 @@ def compliance_of(Jinv: Any, k: float = DAMPER_STIFFNESS) -> np.ndarray:
     return np.einsum("nij,nkj->nik", inv, inv) / as_positive(k, "k", "N/m")
 
 
-def compliance(geometry: Geometry, pose: Any, k: float = DAMPER_STIFFNESS) -> np.ndarray:
-    """The compliance K⁻¹ at C, (6, 6) [m/N, ...]; the report shows it with
-    k = 1 (§4.2: its "K = JJᵀ/k")."""
-    return compliance_of(_jinv(geometry, pose), k)[0]
+def compliance(geometry: Geometry, pose: Any, k: float | None = None) -> np.ndarray:
+    """The compliance K⁻¹ at C, (6, 6) [m/N, ...], k [N/m] defaulting to the
+    geometry's; the report shows it with k = 1 (§4.2: its "K = JJᵀ/k")."""
+    return compliance_of(_jinv(geometry, pose), _k(geometry, k))[0]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -151,11 +156,12 @@ class StiffnessModes:
         return self.values * 1e-2
 
 
-def stiffness_modes(geometry: Geometry, pose: Any, k: float = DAMPER_STIFFNESS,
+def stiffness_modes(geometry: Geometry, pose: Any, k: float | None = None,
                     length: float = 0.01) -> StiffnessModes:
-    """The eigenvalues and eigen-twists of K at a pose, rotations weighted by
-    ``length`` [m] (§4.3: at ψ = 50° one mode is a soft screwing about z,
-    450.4 N/cm in the report's units with k = 800 N/cm)."""
+    """The eigenvalues and eigen-twists of K at a pose (k [N/m] defaulting to
+    the geometry's), rotations weighted by ``length`` [m] (§4.3: at ψ = 50°
+    one mode is a soft screwing about z, 450.4 N/cm in the report's units
+    with k = 800 N/cm)."""
     return stiffness_modes_of(stiffness(geometry, pose, k), length)
 
 
@@ -203,7 +209,7 @@ def compliance_to_report(C: Any) -> np.ndarray:
 # -- speeds, loads, errors -------------------------------------------------------------
 
 
-def max_cartesian_velocity_of(Jinv: Any, leg_speed: float = LEG_SPEED_LIMIT) -> np.ndarray:
+def max_cartesian_velocity_of(Jinv: Any, leg_speed: float) -> np.ndarray:
     """(N, 6): along each axis alone, the largest velocity before a leg
     reaches ``leg_speed`` [m/s]: ρ̇_max / max_i |Jinv_ij| [m/s, rad/s] (§4.4)."""
     A = _stack(Jinv)
@@ -212,14 +218,15 @@ def max_cartesian_velocity_of(Jinv: Any, leg_speed: float = LEG_SPEED_LIMIT) -> 
 
 
 def max_cartesian_velocity(geometry: Geometry, pose: Any,
-                           leg_speed: float = LEG_SPEED_LIMIT) -> np.ndarray:
+                           leg_speed: float | None = None) -> np.ndarray:
     """(6,) the largest velocity of C along each axis alone (v_x, v_y, v_z
     [m/s], ω_x, ω_y, ω_z [rad/s]) with every leg within ``leg_speed`` [m/s]
-    (§4.4: 2 cm/s)."""
-    return max_cartesian_velocity_of(_jinv(geometry, pose), leg_speed)[0]
+    (default the jacks' ``geometry.legs.max_speed``, §4.4: 2 cm/s)."""
+    vmax = geometry.legs.max_speed if leg_speed is None else leg_speed
+    return max_cartesian_velocity_of(_jinv(geometry, pose), vmax)[0]
 
 
-def max_load_of(Jinv: Any, leg_force: float = LEG_FORCE_LIMIT) -> np.ndarray:
+def max_load_of(Jinv: Any, leg_force: float) -> np.ndarray:
     """(N, 6): along each axis alone, the largest wrench at C before a leg
     force reaches ``leg_force`` [N]: f_max / max_i |(Jinv⁻ᵀ)_ij| [N, N·m]
     (§2.4.4). Near a singular Jinv the load along the singular direction
@@ -230,25 +237,30 @@ def max_load_of(Jinv: Any, leg_force: float = LEG_FORCE_LIMIT) -> np.ndarray:
     return as_positive(leg_force, "leg_force", "N") / legs_per_unit
 
 
-def max_load(geometry: Geometry, pose: Any, leg_force: float = LEG_FORCE_LIMIT
+def max_load(geometry: Geometry, pose: Any, leg_force: float | None = None
              ) -> np.ndarray:
     """(6,) the largest pure force at C along x, y, z [N] and moment about
     x, y, z [N·m], each alone, before a leg force reaches ``leg_force`` [N]
-    (§2.4.4: the 30 daN sensors)."""
-    return max_load_of(_jinv(geometry, pose), leg_force)[0]
+    (default the force sensors' range ``geometry.legs.sensor_range``,
+    §2.4.4: the 30 daN sensors)."""
+    fmax = geometry.legs.sensor_range if leg_force is None else leg_force
+    return max_load_of(_jinv(geometry, pose), fmax)[0]
 
 
-def force_error_of(Jinv: Any, count: float = ADC_FORCE_COUNT) -> np.ndarray:
+def force_error_of(Jinv: Any, count: float) -> np.ndarray:
     """(N, 6): the largest error of each wrench component [N, N·m] when every
     leg force may be off by ``count`` [N]: count·Σ_i |Jinv_ij| (§2.4.3)."""
     A = _stack(Jinv)
     return as_positive(count, "count", "N") * np.abs(A).sum(axis=1)
 
 
-def force_error(geometry: Geometry, pose: Any, count: float = ADC_FORCE_COUNT) -> np.ndarray:
+def force_error(geometry: Geometry, pose: Any, count: float | None = None) -> np.ndarray:
     """(6,) the worst error of F_x, F_y, F_z [N] and M_x, M_y, M_z [N·m] when
-    each leg force reading is off by one ADC count (0.15 N), §2.4.3."""
-    return force_error_of(_jinv(geometry, pose), count)[0]
+    each leg force reading is off by ``count`` [N] (default one ADC count,
+    ``geometry.legs.force_count``; the report's §2.4.3 rounds it to
+    :data:`REPORT_FORCE_COUNT` = 0.15 N)."""
+    c = geometry.legs.force_count if count is None else count
+    return force_error_of(_jinv(geometry, pose), c)[0]
 
 
 # -- distance to singularity -----------------------------------------------------------

@@ -47,6 +47,7 @@ from ..families import main_gauche, regular
 from ..geometry import Geometry
 from ..kinematics import inverse_jacobian, leg_state
 from ..poses import pose_from_coordinates
+from ..spec import MAIN_GAUCHE_LEGS
 from .singularity import characteristic_length
 
 __all__ = [
@@ -86,7 +87,7 @@ def report_coordinates(x_cm: float, y_cm: float, z_cm: float, psi: float, theta:
 def _report_geometry(base: np.ndarray, name: str) -> Geometry:
     return Geometry(base, PLATFORM_TRIANGLE,
                     pose_from_coordinates(report_coordinates(0, 0, 30, 0, 0, 0)),
-                    stroke=(0.05, 1.0), name=name)
+                    legs=MAIN_GAUCHE_LEGS.replace(stroke=(0.05, 1.0)), name=name)
 
 
 @functools.cache

@@ -32,6 +32,7 @@ from ..poses import report_pose
 from .atlas import atlas
 from .plots import REPORT_FIGURES, plot_atlas
 from .quantities import (
+    REPORT_FORCE_COUNT,
     compliance,
     compliance_to_report,
     force_error,
@@ -356,7 +357,7 @@ def _disc_extrema(g: Geometry, radius: float) -> dict[str, tuple[float, float]]:
 
 def force_error_checks(g: Geometry) -> list[Check]:
     """§2.4.3: the Cartesian force error of one ADC count (0.15 N) per leg."""
-    e = force_error(g, g.nominal_pose)
+    e = force_error(g, g.nominal_pose, REPORT_FORCE_COUNT)
     grid = ((-0.08, 0.08), (-0.08, 0.08))
     out = [Check("§2.4.3", "ΔF_z / ΔF_x at nominal: \"about ten times\"", 10.0,
                  float(e[2] / e[0]), "", 0.1,
@@ -364,7 +365,7 @@ def force_error_checks(g: Geometry) -> list[Check]:
                  kind="claim")]
     for name, axis, claim in (("dF_x", 0, "x"), ("dF_y", 0, "x"), ("dF_z", 0, "x"),
                               ("dF_x", 1, "y"), ("dF_z", 1, "y")):
-        V = atlas(g, name, ("x", "y"), grid, n=20).values
+        V = atlas(g, name, ("x", "y"), grid, n=20, count=REPORT_FORCE_COUNT).values
         mirror = V[::-1] if axis == 0 else V[:, ::-1]
         asym = float(np.abs(V - mirror).max() / np.abs(V).max())
         tol = 1e-9 if axis == 0 else 1e-2
@@ -373,7 +374,7 @@ def force_error_checks(g: Geometry) -> list[Check]:
                          f"largest relative difference with the mirror image: {asym:.2g}",
                          passed=asym <= tol, report_text="symmetric"))
     for name in ("dF_x", "dF_z"):
-        V = atlas(g, name, ("x", "y"), grid, n=20).values
+        V = atlas(g, name, ("x", "y"), grid, n=20, count=REPORT_FORCE_COUNT).values
         # The largest change along y at any x, relative to the mean.
         spread = float((V.max(axis=1) - V.min(axis=1)).max() / V.mean())
         out.append(Check("§2.4.3", f"{name} \"practically the same whatever y\"", None, spread,

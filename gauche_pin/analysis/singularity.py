@@ -68,7 +68,7 @@ from typing import Any
 import numpy as np
 
 from .._checks import as_array, as_positive, as_scalar
-from ..errors import ConfigurationError, GauchePinError, NonFiniteError
+from ..errors import ConfigurationError, NonFiniteError, NotALineError
 from ..geometry import Geometry
 from ..kinematics import inverse_jacobian
 from ..kinematics._kernels import pose_matrix_fast
@@ -110,25 +110,6 @@ TYPES: tuple[str, ...] = ("regular", "5a", "5b", "4a", "4b", "4c", "4d",
 PLUCKER_TOLERANCE = 1e-4
 """Largest accepted |p·q| / (|p|·|q|) for a raw 6-vector given as a line
 (five-digit printed data reach 1e-5); the residue is projected out."""
-
-
-class NotALineError(GauchePinError, ValueError):
-    """A 6-vector given as a line is not one (zero direction, or p·q ≠ 0).
-
-    Attributes:
-        index: Row of the offending line (0-based).
-        value: The measured quantity (|p|, or |p·q|/(|p|·|q|)).
-        limit: The limit it violates.
-        what: Which condition failed.
-    """
-
-    def __init__(self, index: int, value: float, limit: float, what: str) -> None:
-        self._init_args = (index, value, limit, what)
-        self.index = index
-        self.value = value
-        self.limit = limit
-        self.what = what
-        super().__init__(f"line {index}: {what} = {value:.3g} (limit {limit:.3g})")
 
 
 # -- lines ------------------------------------------------------------------------------

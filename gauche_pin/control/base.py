@@ -93,7 +93,14 @@ def controller_from_table(table: dict[str, Any], geometry: Geometry | None = Non
             f"unknown controller type {kind!r}; known: {', '.join(sorted(CONTROLLERS))}",
             source, prefix + "type")
     cls = CONTROLLERS[kind]
-    return cls(geometry, build(cls.Params, values, source, prefix))
+    params = build(cls.Params, values, source, prefix)
+    try:  # checks against the platform's hardware (geometry.legs) happen here
+        return cls(geometry, params)
+    except ConfigurationError as exc:
+        if exc.source is not None:
+            raise
+        key = prefix + exc.key if exc.key is not None else prefix.rstrip(".")
+        raise ConfigurationError(exc.message, source, key) from exc
 
 
 def load_controller(path: str | Path, geometry: Geometry | None = None) -> Controller:

@@ -21,17 +21,18 @@ from __future__ import annotations
 import abc
 import collections
 import dataclasses
-import math
 import time
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
+from .._config import Params, param
 from ..errors import ConfigurationError
 from ..geometry import Geometry
 from ..hardware.interface import Reading
 from ..model.urdf import MassProperties
+from ..spec import LegSpec
 from .base import Controller
 from .command import Command, Diagnostics, Mode, Status
 from .estimation import GlitchFilter, PoseEstimator, weight_wrench
@@ -59,30 +60,8 @@ def nominal_moving_mass(geometry: Geometry) -> tuple[float, tuple[float, float, 
     return total, (float(com[0]), float(com[1]), float(com[2]))
 
 
-def require(params: Any, ok: bool, key: str, what: str) -> None:
-    """Raise a ConfigurationError naming ``key`` and its value unless ``ok``."""
-    if not ok:
-        raise ConfigurationError(f"{what}, got {getattr(params, key)!r}", key=key)
-
-
-def is_number(value: Any, low: float = -math.inf, strict: bool = False) -> bool:
-    """A finite real (not a bool) ≥ ``low`` (> when ``strict``)."""
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        return False
-    return value > low if strict else value >= low
-
-
-def is_vector(value: Any, n: int = 3) -> bool:
-    """A sequence of ``n`` finite reals."""
-    try:
-        v = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        return False
-    return v.shape == (n,) and bool(np.all(np.isfinite(v)))
-
-
 @dataclasses.dataclass(frozen=True)
-class CycleParams:
+class CycleParams(Params):
     """Parameters every QP controller has (keys of its TOML table).
 
     Attributes:
@@ -97,28 +76,22 @@ class CycleParams:
         limits: the QP's limits (:class:`LimitParams`, TOML table ``limits``).
     """
 
-    moving_mass: float | None = None
-    moving_com: tuple[float, float, float] | None = None
+    moving_mass: float | None = param(None, unit="kg", ge=0.0)
+    moving_com: tuple[float, float, float] | None = param(None, unit="m")
     glitch_rejection: bool = False
-    glitch_threshold: int = 20
-    solver: str = "osqp"
-    fk_tolerance: float = 1e-9
+    glitch_threshold: int = param(20, unit="counts", gt=0)
+    solver: str = param("osqp", nonempty=True)
+    fk_tolerance: float = param(1e-9, unit="m", gt=0.0, le=1e-3)
     limits: LimitParams = dataclasses.field(default_factory=LimitParams)
 
-    def __post_init__(self) -> None:
-        if self.moving_mass is not None:
-            require(self, is_number(self.moving_mass, 0.0), "moving_mass", "must be ≥ 0 kg")
-        if self.moving_com is not None:
-            require(self, is_vector(self.moving_com), "moving_com", "must be a finite 3-vector")
-        require(self, isinstance(self.glitch_rejection, bool), "glitch_rejection",
-                "must be true or false")
-        require(self, isinstance(self.glitch_threshold, int) and
-                not isinstance(self.glitch_threshold, bool) and self.glitch_threshold > 0,
-                "glitch_threshold", "must be an integer > 0")
-        require(self, isinstance(self.solver, str), "solver", "must be a solver name")
-        require(self, is_number(self.fk_tolerance, 0.0, strict=True) and
-                self.fk_tolerance <= 1e-3, "fk_tolerance", "must be in (0, 1e-3] m")
-        require(self, isinstance(self.limits, LimitParams), "limits", "must be a LimitParams")
+    def with_hardware(self, legs: LegSpec) -> CycleParams:
+        """These parameters with their limits :meth:`~LimitParams.resolved`
+        against the legs' hardware, and every check that needs them run."""
+        try:
+            limits = self.limits.resolved(legs)
+        except ConfigurationError as exc:
+            raise ConfigurationError(exc.message, key=f"limits.{exc.key}") from exc
+        return self if limits is self.limits else dataclasses.replace(self, limits=limits)
 
 
 class QPController(Controller):
@@ -141,7 +114,7 @@ class QPController(Controller):
 
     def __init__(self, geometry: Geometry | None, params: CycleParams) -> None:
         super().__init__(geometry, params)
-        p = self.params
+        self.params = p = self.params.with_hardware(self.geometry.legs)
         mass, com = nominal_moving_mass(self.geometry)
         self.mass = mass if p.moving_mass is None else float(p.moving_mass)
         self.com = np.array(com if p.moving_com is None else p.moving_com, dtype=float)

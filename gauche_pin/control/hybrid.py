@@ -47,20 +47,13 @@ from typing import Any, Literal
 import numpy as np
 import pinocchio as pin
 
-from .._checks import split_pose
+from .._checks import is_number, split_pose
+from .._config import param
 from ..errors import ConfigurationError
 from ..geometry import Geometry
 from ..hardware.interface import Reading
 from .command import Command, Mode, Status
-from .cycle import (
-    ZERO3,
-    CycleParams,
-    QPController,
-    is_number,
-    is_vector,
-    nominal_moving_mass,
-    require,
-)
+from .cycle import ZERO3, CycleParams, QPController, nominal_moving_mass
 
 __all__ = ["ContactState", "HybridForceController", "HybridForceParams", "nominal_moving_mass"]
 
@@ -96,56 +89,50 @@ class HybridForceParams(CycleParams):
     mass, glitch rejection, solver, FK tolerance, limits).
     """
 
-    force_setpoint: float = 5.0
-    force_gain: float = 1e-3
-    speed: float = 4e-4
+    force_setpoint: float = param(5.0, unit="N", gt=0.0)
+    force_gain: float = param(1e-3, unit="m/(s·N)", gt=0.0)
+    speed: float = param(4e-4, unit="m/s", gt=0.0)
     task: Literal["planar", "spatial"] = "planar"
     plane_normal: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    rotation_sense: int = 1
+    rotation_sense: Literal[1, -1] = 1
     insertion_axis: tuple[float, float, float] = (1.0, 0.0, 0.0)
-    contact_threshold: float = 1.0
-    lost_threshold: float = 0.5
-    confirm_cycles: int = 2
-    search_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    search_distance: float = 0.02
-    friction_estimate: float = 0.0
-    orientation_gain: float = 2.0
-    height_gain: float = 2.0
+    contact_threshold: float = param(1.0, unit="N", gt=0.0)
+    lost_threshold: float = param(0.5, unit="N", ge=0.0)
+    confirm_cycles: int = param(2, ge=1, le=100)
+    search_velocity: tuple[float, float, float] = param((0.0, 0.0, 0.0), unit="m/s")
+    search_distance: float = param(0.02, unit="m", gt=0.0)
+    friction_estimate: float = param(0.0, ge=0.0)
+    orientation_gain: float = param(2.0, unit="1/s", ge=0.0)
+    height_gain: float = param(2.0, unit="1/s", ge=0.0)
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        for key in ("force_setpoint", "force_gain", "speed", "contact_threshold",
-                    "search_distance"):
-            require(self, is_number(getattr(self, key), 0.0, strict=True), key,
-                    "must be a finite number > 0")
-        for key in ("lost_threshold", "friction_estimate", "orientation_gain", "height_gain"):
-            require(self, is_number(getattr(self, key), 0.0), key, "must be a finite number ≥ 0")
-        require(self, self.speed <= self.limits.max_leg_speed, "speed",
-                f"must not exceed the leg speed limit {self.limits.max_leg_speed} m/s")
-        require(self, isinstance(self.confirm_cycles, int) and
-                not isinstance(self.confirm_cycles, bool) and 1 <= self.confirm_cycles <= 100,
-                "confirm_cycles", "must be an integer in [1, 100]")
-        require(self, self.lost_threshold <= self.contact_threshold, "lost_threshold",
-                "must not exceed contact_threshold")
-        require(self, self.force_setpoint < self.limits.force_limit, "force_setpoint",
-                f"must be below the force limit {self.limits.force_limit} N")
-        require(self, self.task in ("planar", "spatial"), "task", "must be 'planar' or 'spatial'")
-        require(self, self.rotation_sense in (1, -1) and not isinstance(self.rotation_sense, bool),
-                "rotation_sense", "must be +1 or -1")
+    def check(self) -> None:
+        if self.lost_threshold > self.contact_threshold:
+            raise ConfigurationError(f"must not exceed contact_threshold = "
+                                     f"{self.contact_threshold!r} N, got {self.lost_threshold!r}",
+                                     key="lost_threshold")
         for key in ("plane_normal", "insertion_axis"):
-            value = getattr(self, key)
-            require(self, is_vector(value) and float(np.linalg.norm(value)) > 1e-9, key,
-                    "must be a finite non-zero 3-vector")
-        require(self, is_vector(self.search_velocity), "search_velocity",
-                "must be a finite 3-vector")
-        require(self, float(np.linalg.norm(self.search_velocity)) <= self.limits.max_leg_speed,
-                "search_velocity",
-                f"must not exceed the leg speed limit {self.limits.max_leg_speed} m/s")
+            if float(np.linalg.norm(getattr(self, key))) <= 1e-9:
+                raise ConfigurationError(f"must be a non-zero 3-vector, got "
+                                         f"{getattr(self, key)!r}", key=key)
         if self.task == "planar":
             n = np.asarray(self.plane_normal, dtype=float)
             along = float(np.dot(self.search_velocity, n) / np.linalg.norm(n))
-            require(self, abs(along) <= 1e-12, "search_velocity",
-                    "must lie in the task plane (orthogonal to plane_normal) for planar tasks")
+            if abs(along) > 1e-12:
+                raise ConfigurationError(
+                    f"must lie in the task plane (orthogonal to plane_normal) for planar tasks, "
+                    f"got {self.search_velocity!r}", key="search_velocity")
+        limits = self.limits
+        if limits.max_leg_speed is not None:  # once resolved against the hardware
+            vmax = limits.max_leg_speed
+            if self.speed > vmax:
+                raise ConfigurationError(f"must not exceed the leg speed limit {vmax:g} m/s, "
+                                         f"got {self.speed!r}", key="speed")
+            if float(np.linalg.norm(self.search_velocity)) > vmax:
+                raise ConfigurationError(f"must not exceed the leg speed limit {vmax:g} m/s, "
+                                         f"got {self.search_velocity!r}", key="search_velocity")
+        if limits.is_resolved and self.force_setpoint >= limits.force_limit:
+            raise ConfigurationError(f"must be below the force limit {limits.force_limit:g} N, "
+                                     f"got {self.force_setpoint!r}", key="force_setpoint")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -41,9 +41,11 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from .._config import Params, param
 from ..errors import ConfigurationError
 from ..geometry import Geometry
 from ..kinematics._kernels import jinv_at
+from ..spec import LegSpec
 from .qp import QPProblem
 
 _SQRT6 = math.sqrt(6.0)
@@ -58,14 +60,22 @@ ROW_NAMES: tuple[str, ...] = tuple(
 
 
 @dataclasses.dataclass(frozen=True)
-class LimitParams:
+class LimitParams(Params):
     """Limits the leg-speed QP enforces (SI units).
+
+    The hardware's limits are the platform's, ``geometry.legs`` (a
+    :class:`~gauche_pin.spec.LegSpec`): a limit left at None here is the
+    hardware's, and a limit given must not exceed it. A controller resolves
+    them when it is built (:meth:`resolved`).
 
     Attributes:
         period: control period T, the horizon of the predictions [s].
-        max_leg_speed: jack speed limit [m/s] (2 cm/s, §2.3).
-        sensor_range: force sensor range [N] (30 daN, §2.3).
-        actuator_limit: jack force limit [N] (150 daN, §2.3).
+        max_leg_speed: jack speed limit [m/s]; None: ``legs.max_speed``
+            (2 cm/s, §2.3).
+        sensor_range: force sensor range [N]; None: ``legs.sensor_range``
+            (30 daN, §2.3).
+        actuator_limit: jack force limit [N]; None: ``legs.max_force``
+            (150 daN, §2.3).
         force_margin: fraction of the force limits the predictions keep.
         workspace: (x_min, x_max, y_min, y_max, z_min, z_max) of the platform
             centre C [m]; default (None) the nominal pose ±8 cm in x, y and
@@ -81,42 +91,45 @@ class LimitParams:
         angular_weight: the length² [m²] that weighs rotations in the metric.
     """
 
-    period: float = 0.016
-    max_leg_speed: float = 0.02
-    sensor_range: float = 300.0
-    actuator_limit: float = 1500.0
-    force_margin: float = 0.95
-    workspace: tuple[float, float, float, float, float, float] | None = None
-    latency: float = 0.0
-    singularity_margin: float = 0.0
-    angular_weight: float = 0.01
+    period: float = param(0.016, unit="s", gt=0.0)
+    max_leg_speed: float | None = param(None, unit="m/s", gt=0.0)
+    sensor_range: float | None = param(None, unit="N", gt=0.0)
+    actuator_limit: float | None = param(None, unit="N", gt=0.0)
+    force_margin: float = param(0.95, gt=0.0, le=1.0)
+    workspace: tuple[float, float, float, float, float, float] | None = param(None, unit="m")
+    latency: float = param(0.0, unit="s", ge=0.0, le=10.0)
+    singularity_margin: float = param(0.0, ge=0.0)
+    angular_weight: float = param(0.01, unit="m²", gt=0.0)
 
-    def __post_init__(self) -> None:
-        for key in ("period", "max_leg_speed", "sensor_range", "actuator_limit",
-                    "angular_weight"):
+    def check(self) -> None:
+        if self.workspace is not None and not all(
+                lo < hi for lo, hi in zip(self.workspace[::2], self.workspace[1::2], strict=True)):
+            raise ConfigurationError(f"must be six bounds with min < max, got "
+                                     f"{self.workspace!r}", key="workspace")
+
+    def resolved(self, legs: LegSpec) -> LimitParams:
+        """These limits with the hardware's in place of None.
+
+        Raises:
+            ConfigurationError: a limit beyond the hardware's, naming the key.
+        """
+        hardware = {"max_leg_speed": (legs.max_speed, "m/s"),
+                    "sensor_range": (legs.sensor_range, "N"),
+                    "actuator_limit": (legs.max_force, "N")}
+        changes: dict[str, float] = {}
+        for key, (limit, unit) in hardware.items():
             value = getattr(self, key)
-            if not (isinstance(value, int | float) and np.isfinite(value) and value > 0.0):
-                raise ConfigurationError(f"must be a finite number > 0, got {value!r}", key=key)
-        if self.max_leg_speed > 0.02:
-            raise ConfigurationError(f"must not exceed the jacks' 0.02 m/s, got "
-                                     f"{self.max_leg_speed!r}", key="max_leg_speed")
-        if self.sensor_range > 300.0 or self.actuator_limit > 1500.0:
-            raise ConfigurationError("force limits must not exceed the hardware's 300 N sensor "
-                                     "and 1500 N actuator", key="sensor_range")
-        if not 0.0 < self.force_margin <= 1.0:
-            raise ConfigurationError(f"must be in (0, 1], got {self.force_margin!r}",
-                                     key="force_margin")
-        if not (isinstance(self.latency, int | float) and np.isfinite(self.latency)
-                and 0.0 <= self.latency <= 10.0):
-            raise ConfigurationError(f"must be in [0, 10] s, got {self.latency!r}", key="latency")
-        if self.singularity_margin < 0.0:
-            raise ConfigurationError(f"must be ≥ 0, got {self.singularity_margin!r}",
-                                     key="singularity_margin")
-        if self.workspace is not None:
-            w = np.asarray(self.workspace, dtype=float)
-            if w.shape != (6,) or not np.all(np.isfinite(w)) or not np.all(w[1::2] > w[::2]):
-                raise ConfigurationError(f"must be six finite bounds with min < max, got "
-                                         f"{self.workspace!r}", key="workspace")
+            if value is None:
+                changes[key] = limit
+            elif value > limit:
+                raise ConfigurationError(f"must not exceed the hardware's {limit:g} {unit} "
+                                         f"(geometry.legs), got {value!r}", key=key)
+        return dataclasses.replace(self, **changes) if changes else self
+
+    @property
+    def is_resolved(self) -> bool:
+        """Whether every hardware limit is set (see :meth:`resolved`)."""
+        return None not in (self.max_leg_speed, self.sensor_range, self.actuator_limit)
 
     @property
     def pending_orders(self) -> int:
@@ -125,7 +138,10 @@ class LimitParams:
 
     @property
     def force_limit(self) -> float:
-        """The predicted leg forces' bound [N]."""
+        """The predicted leg forces' bound [N] (of :meth:`resolved` limits)."""
+        if self.sensor_range is None or self.actuator_limit is None:
+            raise ConfigurationError("the force limit needs the hardware's: call "
+                                     "resolved(geometry.legs) first", key="sensor_range")
         return self.force_margin * min(self.sensor_range, self.actuator_limit)
 
     def workspace_bounds(self, geometry: Geometry) -> tuple[np.ndarray, np.ndarray]:
@@ -156,13 +172,14 @@ class LegSpeedQP:
     def __init__(self, geometry: Geometry, limits: LimitParams,
                  bounds: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         self.geometry = geometry
+        limits = limits.resolved(geometry.legs)
         self.limits = limits
         self.bounds = limits.workspace_bounds(geometry) if bounds is None else bounds
         a = limits.angular_weight
         self._w = np.array([1.0, 1.0, 1.0, a, a, a])
         T = limits.period
         self._T = T
-        self._vmax = limits.max_leg_speed
+        self._vmax = float(limits.max_leg_speed)  # type: ignore[arg-type]
         lo, hi = geometry.stroke
         self._stroke = (lo, hi)
         self._F = limits.force_limit

@@ -28,11 +28,13 @@ import numpy as np
 import pinocchio as pin
 
 from .._checks import as_array, split_pose
+from .._config import param
+from ..errors import ConfigurationError
 from ..geometry import Geometry
 from ..hardware.interface import Reading
 from ..poses import pose_from_coordinates
 from .command import Command, Mode
-from .cycle import CycleParams, QPController, is_number, is_vector, require
+from .cycle import CycleParams, QPController
 
 __all__ = [
     "CartesianPositionController",
@@ -122,7 +124,8 @@ class JointPositionParams(CycleParams):
         target: leg lengths ρ_d to reach [m]; None holds the first measured
             lengths until :meth:`JointPositionController.set_target`.
         gain: k [1/s] of ρ̇_d = k·(ρ_d − ρ).
-        max_speed: the largest leg speed ordered [m/s] (≤ the limits' 2 cm/s).
+        max_speed: the largest leg speed ordered [m/s]; None: the limits'
+            ``max_leg_speed`` (the jacks', 2 cm/s).
         tolerance: the target is reached when max_i |ρ_d,i − ρ_i| ≤ this [m].
         deflection_filter: time constant [s] of the low-pass leg force f̄
             whose deflection the loop keeps (see the module docstring); 0
@@ -131,24 +134,17 @@ class JointPositionParams(CycleParams):
     And those of :class:`~gauche_pin.control.cycle.CycleParams`.
     """
 
-    target: tuple[float, float, float, float, float, float] | None = None
-    gain: float = 2.0
-    max_speed: float = 0.02
-    tolerance: float = 1e-4
-    deflection_filter: float = 0.5
+    target: tuple[float, float, float, float, float, float] | None = param(None, unit="m")
+    gain: float = param(2.0, unit="1/s", gt=0.0)
+    max_speed: float | None = param(None, unit="m/s", gt=0.0)
+    tolerance: float = param(1e-4, unit="m", gt=0.0)
+    deflection_filter: float = param(0.5, unit="s", ge=0.0)
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.target is not None:
-            require(self, is_vector(self.target, 6), "target", "must be six finite lengths [m]")
-        require(self, is_number(self.gain, 0.0, strict=True), "gain", "must be a number > 0")
-        require(self, is_number(self.max_speed, 0.0, strict=True) and
-                self.max_speed <= self.limits.max_leg_speed, "max_speed",
-                f"must be in (0, {self.limits.max_leg_speed}] m/s")
-        require(self, is_number(self.tolerance, 0.0, strict=True), "tolerance",
-                "must be a number > 0 m")
-        require(self, is_number(self.deflection_filter, 0.0), "deflection_filter",
-                "must be a number ≥ 0 s")
+    def check(self) -> None:
+        vmax = self.limits.max_leg_speed
+        if vmax is not None and self.max_speed is not None and self.max_speed > vmax:
+            raise ConfigurationError(f"must not exceed the leg speed limit {vmax:g} m/s, got "
+                                     f"{self.max_speed!r}", key="max_speed")
 
 
 class JointPositionController(_PositionController):
@@ -196,8 +192,9 @@ class JointPositionController(_PositionController):
         self.mode = Mode.IDLE if self.reached else Mode.MOVING
         rate = np.zeros(6) if self.reached else p.gain * error
         peak = float(np.abs(rate).max())
-        if peak > p.max_speed:
-            rate *= p.max_speed / peak
+        vmax = p.limits.max_leg_speed if p.max_speed is None else p.max_speed
+        if peak > vmax:
+            rate *= vmax / peak
         twist = self.pose_estimator.jacobian @ rate
         return self.command(reading, pose, forces, twist, wrench, wrench[:3].copy(), glitches,
                             t0)
@@ -225,27 +222,19 @@ class CartesianPositionParams(CycleParams):
     """
 
     target: tuple[float, float, float, float, float, float] | None = None
-    gain: float = 2.0
-    angular_gain: float = 2.0
-    max_linear_speed: float = 0.01
-    max_angular_speed: float = 0.05
-    position_tolerance: float = 1e-4
-    angle_tolerance: float = 1e-3
-    deflection_filter: float = 0.5
+    gain: float = param(2.0, unit="1/s", gt=0.0)
+    angular_gain: float = param(2.0, unit="1/s", gt=0.0)
+    max_linear_speed: float = param(0.01, unit="m/s", gt=0.0)
+    max_angular_speed: float = param(0.05, unit="rad/s", gt=0.0)
+    position_tolerance: float = param(1e-4, unit="m", gt=0.0)
+    angle_tolerance: float = param(1e-3, unit="rad", gt=0.0)
+    deflection_filter: float = param(0.5, unit="s", ge=0.0)
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.target is not None:
-            require(self, is_vector(self.target, 6), "target",
-                    "must be six finite coordinates (x, y, z, ψ, θ, φ)")
-        for key in ("gain", "angular_gain", "max_linear_speed", "max_angular_speed",
-                    "position_tolerance", "angle_tolerance"):
-            require(self, is_number(getattr(self, key), 0.0, strict=True), key,
-                    "must be a number > 0")
-        require(self, self.max_linear_speed <= self.limits.max_leg_speed, "max_linear_speed",
-                f"must not exceed the leg speed limit {self.limits.max_leg_speed} m/s")
-        require(self, is_number(self.deflection_filter, 0.0), "deflection_filter",
-                "must be a number ≥ 0 s")
+    def check(self) -> None:
+        vmax = self.limits.max_leg_speed
+        if vmax is not None and self.max_linear_speed > vmax:
+            raise ConfigurationError(f"must not exceed the leg speed limit {vmax:g} m/s, got "
+                                     f"{self.max_linear_speed!r}", key="max_linear_speed")
 
 
 class CartesianPositionController(_PositionController):
@@ -318,12 +307,6 @@ class VelocityParams(CycleParams):
 
     space: Literal["cartesian", "joint"] = "cartesian"
     velocity: tuple[float, float, float, float, float, float] = (0.0,) * 6
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        require(self, self.space in ("cartesian", "joint"), "space",
-                "must be 'cartesian' or 'joint'")
-        require(self, is_vector(self.velocity, 6), "velocity", "must be six finite numbers")
 
 
 class VelocityController(QPController):

@@ -2,9 +2,11 @@
 
 An order goes through, in this order:
 
-1. **saturation** to the jack speed (2 cm/s) or the stroke, flagged;
-2. **quantisation**: velocity orders are sent as integers of
-   ``velocity_resolution`` (§2.3: "transmises sous format entier");
+1. **saturation** to the jacks' speed (``legs.max_speed``, 2 cm/s) or the
+   stroke, flagged;
+2. **quantisation**: with ``quantize_velocity``, velocity orders are sent as
+   integers of the velocity DAC, ``legs.velocity_unit`` (§2.3: "transmises
+   sous format entier");
 3. the **link**: it arrives ``link_latency`` later;
 4. the robot controller's **queue**: orders pile up and are taken one per
    ``queue_service_period`` ("empilage des ordres", §2.3), so a burst of
@@ -56,7 +58,8 @@ class OrderPipeline:
         self.latency_steps = round(params.link_latency / dt)
         self.service_steps = round(params.queue_service_period / dt)
         self.delay_steps = np.rint(np.asarray(params.leg_delays) / dt).astype(int)
-        self.max_speed = params.max_leg_speed
+        self.legs = geometry.legs
+        self.max_speed = geometry.legs.max_speed
         self.reset()
 
     def reset(self) -> None:
@@ -82,14 +85,13 @@ class OrderPipeline:
     def velocity(self, rho_dot: Any, step: int) -> CommandStatus:
         """Send a velocity order [m/s] at physics step ``step``."""
         v = as_array(rho_dot, "rho_dot", (6,))
-        vmax = self.max_speed
-        saturated = np.abs(v) > vmax
-        sent = np.clip(v, -vmax, vmax)
-        res = self.params.velocity_resolution
-        if res > 0.0:
-            units = np.rint(sent / res)
-            limit = np.floor(vmax / res)
-            sent = np.clip(units, -limit, limit) * res
+        if self.params.quantize_velocity:
+            units, saturated = self.legs.velocity_units(v)
+            sent = self.legs.velocity_from_units(units)
+        else:
+            vmax = self.max_speed
+            saturated = np.abs(v) > vmax
+            sent = np.clip(v, -vmax, vmax)
         return self._send(_Order("velocity", sent), v, saturated, step)
 
     def position(self, rho: Any, step: int) -> CommandStatus:

@@ -25,21 +25,26 @@ Each physics step (1 ms by default):
 A numerical blow-up of the physics raises
 :class:`~gauche_pin.errors.SimulationDivergedError` (the parameters are
 checked against the physics' stability limit when the emulator is built, so
-this points at a contact or an external wrench); :meth:`Emulator.reset`
+this points at a contact or an external wrench); :meth:`Emulator.restart`
 recovers.
 
-The emulator runs headless. Visualisation subscribes with :meth:`subscribe`;
-tests read the ground truth with :meth:`truth` (never part of the
-:class:`Robot` interface).
+The emulator runs headless. Its environment is a
+:class:`~gauche_pin.simulation.scene.Scene` given when it is built (or
+contacts added one by one); visualisation subscribes with
+:meth:`Emulator.subscribe`; tests and logs read the ground truth with
+:meth:`Emulator.truth` (the optional
+:class:`~gauche_pin.hardware.truth.SupportsTruth` protocol, never part of
+the :class:`Robot` interface). :meth:`Emulator.restart` teleports the
+platform and restarts the random generator, which no real robot can do;
+:meth:`Robot.reset` is a move, as on hardware.
 """
 
 from __future__ import annotations
 
 import collections
 import contextlib
-import dataclasses
 from collections.abc import Callable, Iterable, Iterator
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import pinocchio as pin
@@ -48,56 +53,16 @@ from .._checks import as_scalar
 from ..errors import ConfigurationError
 from ..families import main_gauche
 from ..geometry import Geometry
-from ..simulation.contact import Contact, ContactInfo
+from ..simulation.contact import Contact
 from ..simulation.dynamics import DynamicsParams, PlatformDynamics
+from ..simulation.scene import Scene
 from .actuators import OrderPipeline
-from .interface import CommandStatus, Reading, Robot
-from .params import EmulatorParams, preset
+from .interface import CommandStatus, ForceCalibration, Reading, Robot
+from .params import EmulatorParams, check_against_legs, preset
 from .sensors import ForceSensors, LengthSensors
+from .truth import TruthState
 
 __all__ = ["Emulator", "TruthState"]
-
-
-@dataclasses.dataclass(frozen=True)
-class TruthState:
-    """The emulator's ground truth at one instant (for tests and viewers).
-
-    Attributes:
-        t: time [s].
-        pose: platform pose (a copy).
-        twist: (v_C, ω) in world axes [m/s, rad/s].
-        leg_lengths: (6,) true leg lengths [m].
-        leg_forces: (6,) true axial leg forces [N], tension positive.
-        damper_deflections: (6,) [m].
-        jack_lengths: (6,) [m].
-        jack_speeds: (6,) the speeds the jacks' servos drove over the last
-            physics step [m/s] (≤ 2 cm/s; 0 for a stalled or stopped jack).
-        contacts: the :class:`ContactInfo` of every contact, in order.
-        force_limited: (6,) legs whose jack's overload clutch slipped at the
-            force limit over the last step.
-        stroke_limited: (6,) legs stopped at a jack stroke end.
-        queue_length: orders waiting in the controller's queue.
-        stalled: (6,) legs whose servo stalled at its current limit over the
-            last step.
-        jack_rates: (6,) the jacks' real rates of extension over the last
-            step [m/s]: ``jack_speeds`` plus any clutch slip, which the
-            hardware imposes and which may exceed 2 cm/s.
-    """
-
-    t: float
-    pose: pin.SE3
-    twist: np.ndarray
-    leg_lengths: np.ndarray
-    leg_forces: np.ndarray
-    damper_deflections: np.ndarray
-    jack_lengths: np.ndarray
-    jack_speeds: np.ndarray
-    contacts: tuple[ContactInfo, ...]
-    force_limited: np.ndarray
-    stroke_limited: np.ndarray
-    queue_length: int
-    stalled: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(6, dtype=bool))
-    jack_rates: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(6))
 
 
 class Emulator(Robot):
@@ -105,10 +70,19 @@ class Emulator(Robot):
 
     Args:
         params: the emulator parameters (see :func:`preset`).
-        geometry: the platform (default :func:`~gauche_pin.main_gauche`).
+        geometry: the platform (default :func:`~gauche_pin.main_gauche`);
+            its legs' hardware (``geometry.legs``) sets the jacks' limits,
+            the sensors' ranges and the ADCs.
         seed: seed of the random generator (glitches, noise, sensor gains),
             an integer ≥ 0.
-        contacts: environment elements touching the platform.
+        scene: the environment (:class:`~gauche_pin.simulation.scene.Scene`),
+            turned into contacts; None: free space.
+        contacts: further environment elements touching the platform.
+        calibration: the force calibration table the workstation has
+            loaded: ``"nominal"`` (uncalibrated, the default), ``"exact"``
+            (the sensors' true coefficients, as a perfect §2.4.2
+            calibration would leave them), or a
+            :class:`~gauche_pin.hardware.interface.ForceCalibration`.
 
     Raises:
         ConfigurationError: a wrong type or value, or a physics step beyond
@@ -117,45 +91,63 @@ class Emulator(Robot):
     """
 
     def __init__(self, params: EmulatorParams, geometry: Geometry | None = None, seed: int = 0,
-                 contacts: Iterable[Contact] = ()) -> None:
+                 scene: Scene | None = None, contacts: Iterable[Contact] = (),
+                 calibration: ForceCalibration | Literal["nominal", "exact"] = "nominal"
+                 ) -> None:
         if not isinstance(params, EmulatorParams):
             raise ConfigurationError(f"params must be EmulatorParams, got {type(params).__name__}")
         if geometry is not None and not isinstance(geometry, Geometry):
             raise ConfigurationError(f"geometry must be a Geometry or None, got {geometry!r}",
                                      key="geometry")
+        if scene is not None and not isinstance(scene, Scene):
+            raise ConfigurationError(f"scene must be a Scene or None, got {scene!r}",
+                                     key="scene")
         self.params = params
         self._geometry = main_gauche() if geometry is None else geometry
+        check_against_legs(params, self._geometry.legs)
         self.seed = _seed(seed)
         self.rng = np.random.default_rng(self.seed)
         with _physics_dt_errors():
             self.dynamics = PlatformDynamics(
                 self._geometry,
-                DynamicsParams(dt=params.physics_dt, damper_damping=params.damper_damping,
-                               max_actuator_force=params.max_actuator_force))
-        self.forces = ForceSensors(params, self.rng)
-        self.lengths = LengthSensors(params, self._geometry)
+                DynamicsParams(dt=params.physics_dt, damper_damping=params.damper_damping))
+        self.forces = ForceSensors(params, self._geometry.legs, self.rng)
+        self.lengths = LengthSensors(params, self._geometry.legs)
         self.orders = OrderPipeline(params, self._geometry)
+        self.scene = scene
         self._contacts: list[Contact] = []
+        for contact in (() if scene is None else scene.contacts(self._geometry)):
+            self.add_contact(contact)
         for contact in contacts:
             self.add_contact(contact)
+        if isinstance(calibration, ForceCalibration):
+            self.forces.calibration = calibration
+        elif calibration == "exact":
+            self.forces.calibration = self.forces.true_calibration
+        elif calibration != "nominal":
+            raise ConfigurationError(f"calibration must be 'nominal', 'exact' or a "
+                                     f"ForceCalibration, got {calibration!r}", key="calibration")
         self._subscribers: list[tuple[Callable[[TruthState], None], int]] = []
         self._period_steps = max(1, round(params.link_period / params.physics_dt))
         self._latency_steps = round(params.link_latency / params.physics_dt)
-        self.reset()
+        self.restart()
 
     # -- construction helpers ---------------------------------------------
 
     @classmethod
     def from_preset(cls, name: str, geometry: Geometry | None = None, seed: int = 0,
+                    scene: Scene | None = None,
+                    calibration: ForceCalibration | Literal["nominal", "exact"] = "nominal",
                     **overrides: Any) -> Emulator:
         """An emulator from a preset (``"ideal"``, ``"serial_link"``,
         ``"shared_memory"``) with optional parameter overrides."""
-        return cls(preset(name, **overrides), geometry, seed)
+        return cls(preset(name, **overrides), geometry, seed, scene, calibration=calibration)
 
     @classmethod
-    def from_toml(cls, path: Any, geometry: Geometry | None = None, seed: int = 0) -> Emulator:
+    def from_toml(cls, path: Any, geometry: Geometry | None = None, seed: int = 0,
+                  scene: Scene | None = None) -> Emulator:
         """An emulator from a parameter file (see :meth:`EmulatorParams.from_toml`)."""
-        return cls(EmulatorParams.from_toml(path), geometry, seed)
+        return cls(EmulatorParams.from_toml(path), geometry, seed, scene)
 
     # -- Robot interface ----------------------------------------------------
 
@@ -173,20 +165,50 @@ class Emulator(Robot):
 
     @property
     def preset(self) -> str:
+        """The parameters' preset name, ``"+overrides"`` appended when changed
+        (emulator metadata, not part of the :class:`Robot` interface)."""
         return self.params.name
 
     @property
     def lost_orders(self) -> int:
         return self.orders.dropped
 
+    @property
+    def order_latency(self) -> float:
+        return self.params.order_latency
+
+    def describe(self) -> dict[str, Any]:
+        out = {"robot": "emulator", "preset": self.params.name, "seed": self.seed}
+        if self.scene is not None:
+            out["scene"] = self.scene.describe()
+        return out
+
     def read(self) -> Reading:
+        if self._closed:
+            self._check_open()
         return self._reading
 
     def command_velocity(self, rho_dot: Any) -> CommandStatus:
+        if self._closed:
+            self._check_open()
         return self.orders.velocity(rho_dot, self._step)
 
     def command_position(self, rho: Any) -> CommandStatus:
+        if self._closed:
+            self._check_open()
         return self.orders.position(rho, self._step)
+
+    @property
+    def force_calibration(self) -> ForceCalibration:
+        return self.forces.calibration
+
+    def set_force_calibration(self, calibration: ForceCalibration) -> None:
+        """Convert force counts with ``calibration`` from the next sample on
+        (f = gains·mes + offsets, §2.4.2)."""
+        if not isinstance(calibration, ForceCalibration):
+            raise ConfigurationError(f"calibration must be a ForceCalibration, got "
+                                     f"{calibration!r}", key="calibration")
+        self.forces.calibration = calibration
 
     def advance(self, duration: float) -> None:
         """Let ``duration`` [s] pass, rounded to whole physics steps.
@@ -197,6 +219,7 @@ class Emulator(Robot):
             SimulationDivergedError: the physics blew up (see the module
                 docstring).
         """
+        self._check_open()
         d = _seconds(duration, "duration")
         if d < 0.0:
             raise ConfigurationError(f"duration must be ≥ 0 s, got {d!r}", key="duration")
@@ -204,12 +227,14 @@ class Emulator(Robot):
         while self._step < target:
             self._physics_step()
 
-    def reset(self, pose: Any = None, seed: int | None = None) -> None:
-        """Bring the platform to rest at ``pose`` (default nominal), forget
+    def restart(self, pose: Any = None, seed: int | None = None) -> None:
+        """Teleport the platform to rest at ``pose`` (default nominal), forget
         every order, and restart the random generator from the seed (or from
-        ``seed``, which then replaces it): a run after a reset repeats a run of
-        a fresh emulator with the same seed, payload, contacts and loaded
-        force calibration."""
+        ``seed``, which then replaces it): a run after a restart repeats a run
+        of a fresh emulator with the same seed, payload, contacts and loaded
+        force calibration. (An emulator-only method: :meth:`Robot.reset` is
+        the move a real robot can do.)"""
+        self._check_open()
         if seed is not None:
             seed = _seed(seed)
         with _physics_dt_errors():
@@ -232,18 +257,18 @@ class Emulator(Robot):
     def set_payload(self, mass: float, com: Any) -> None:
         """Put a payload of ``mass`` [kg] with its centre of mass at ``com``
         (platform frame) [m] on the platform. The platform stays where it is
-        and responds dynamically; call :meth:`reset` for a settled start."""
+        and responds dynamically; call :meth:`restart` for a settled start."""
         self.dynamics.set_payload(mass, com)
 
-    def set_force_calibration(self, gains: Any, offsets: Any) -> None:
-        """Load the calibration table the robot converts force counts with
-        (f = gains·mes + offsets, §2.4.2)."""
-        self.forces.set_calibration(gains, offsets)
+    @property
+    def has_truth(self) -> bool:
+        """An emulator knows its ground truth (:class:`SupportsTruth`)."""
+        return True
 
     @property
-    def true_force_calibration(self) -> tuple[np.ndarray, np.ndarray]:
+    def true_force_calibration(self) -> ForceCalibration:
         """The sensors' true (a_i, b_i): ground truth for calibration tests."""
-        return self.forces.true_gains.copy(), self.forces.true_offsets.copy()
+        return self.forces.true_calibration
 
     def add_contact(self, contact: Contact) -> None:
         """Add an environment element touching the platform."""

@@ -1,27 +1,58 @@
 """The robot interface: what controllers and tasks may use of a robot.
 
-One interface serves the hardware emulator today and a real driver later
-(RR-1003 §2.3: a workstation talking to the robot's controller over a serial
-link or a shared VME memory). Controllers and tasks depend on this module
-only; they never reach into :mod:`gauche_pin.hardware.emulator`.
+One interface serves the hardware emulator, a remote robot over a wire
+protocol, and a real driver (RR-1003 §2.3: a workstation talking to the
+robot's controller over a serial link or a shared VME memory). Controllers
+and tasks depend on this module only; they never reach into an
+implementation.
 
-Time is simulated or real; a :class:`Robot` advances it with
-:meth:`Robot.advance`. Sensor samples are taken once per link period and
-become readable after the link latency. A :class:`Reading`'s arrays are
-read-only: a sample is shared by every caller of :meth:`Robot.read`.
+What a :class:`Robot` is, seen from the workstation:
+
+* **sensors**: :meth:`Robot.read` returns the newest :class:`Reading`, the
+  raw ADC counts of the six potentiometers and strain gauges and their
+  values in SI units. Force counts are converted on the workstation with its
+  calibration table, f_i = a_i·mes_i + b_i (§2.4.2): a
+  :class:`ForceCalibration`, read with :attr:`Robot.force_calibration` and
+  loaded with :meth:`Robot.set_force_calibration`;
+* **orders**: :meth:`Robot.command_velocity` (leg speeds, integer DAC units
+  on the wire) or :meth:`Robot.command_position` (leg lengths, tracked by
+  the robot controller's own joint servo); each returns a
+  :class:`CommandStatus`. An order is saturated to the jacks' limits
+  (``geometry.legs``) whatever is asked;
+* **time**: :meth:`Robot.advance` lets time pass (simulated, or the wall
+  clock on hardware); samples come once per :attr:`Robot.link_period`;
+* **life cycle**: :meth:`Robot.reset` brings the platform to rest at a pose
+  by a move under position control, refused if unsafe (a real platform
+  cannot be teleported; an emulator's ``restart`` can);
+  :meth:`Robot.close`, also through ``with robot:``, stops the legs and
+  releases the link; a lost or timed-out link raises
+  :class:`~gauche_pin.errors.LinkError`.
+
+Ground truth (the true pose and forces, the true calibration) is not part of
+the interface: robots that know it (an emulator) implement the optional
+:class:`~gauche_pin.hardware.truth.SupportsTruth` protocol, for tests and
+logging only.
+
+A :class:`Reading`'s arrays are read-only: a sample is shared by every caller
+of :meth:`Robot.read`.
 """
 
 from __future__ import annotations
 
 import abc
 import dataclasses
+import json
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .._checks import as_scalar, as_se3, frozen_array
+from ..errors import ConfigurationError, MissingFileError, RobotClosedError, UnsafeMoveError
 from ..geometry import Geometry
+from ..spec import LegSpec
 
-__all__ = ["CommandStatus", "Reading", "Robot"]
+__all__ = ["CommandStatus", "ForceCalibration", "Reading", "Robot"]
 
 
 def _no_leg() -> np.ndarray:
@@ -44,12 +75,12 @@ class Reading:
         leg_force_counts: (6,) raw strain-gauge ADC counts mes_i (ints).
         force_saturated: (6,) True where a force count is at an ADC limit.
         stalled: (6,) True where the jack's servo stalled at its current
-            limit (97 % of the 150 daN force limit, pushing further into the
+            limit (97 % of the jacks' force limit, pushing further into the
             load) at any time since the previous sample.
         slipped: (6,) True where the jack's mechanical overload clutch
             slipped at the force limit since the previous sample: the jack
-            then moved with the load, possibly faster than 2 cm/s and
-            whatever was ordered. A limit the hardware enforces, not a
+            then moved with the load, possibly faster than its speed limit
+            and whatever was ordered. A limit the hardware enforces, not a
             commanded motion.
     """
 
@@ -73,11 +104,11 @@ class CommandStatus:
         requested: (6,) the order as given [m/s or m].
         sent: (6,) the order as transmitted after quantisation and
             saturation [m/s or m].
-        saturated: (6,) True where the order was clipped to a limit (speed
-            2 cm/s, or the stroke).
+        saturated: (6,) True where the order was clipped to a limit (the
+            jacks' speed, or the stroke).
         dropped: True when the order will find the robot controller's queue
             full and is lost (it is never executed); see
-            :attr:`Robot.lost_orders`.
+            :attr:`Robot.lost_orders`. A robot that cannot tell reports False.
     """
 
     t: float
@@ -93,16 +124,120 @@ class CommandStatus:
         return bool(np.any(self.saturated))
 
 
+@dataclasses.dataclass(frozen=True, eq=False)
+class ForceCalibration:
+    """The workstation's force calibration table, f_i = a_i·mes_i + b_i (§2.4.2).
+
+    Attributes:
+        gains: (6,) a_i [N/count], each > 0.
+        offsets: (6,) b_i [N].
+
+    Raises:
+        InputShapeError, NonFiniteError: not six finite numbers.
+        ConfigurationError: a gain ≤ 0.
+    """
+
+    gains: np.ndarray
+    offsets: np.ndarray
+
+    def __post_init__(self) -> None:
+        g = frozen_array(self.gains, "gains", (6,))
+        if not np.all(g > 0.0):
+            raise ConfigurationError(f"force gains must be > 0 N/count, got {g.tolist()}",
+                                     key="gains")
+        object.__setattr__(self, "gains", g)
+        object.__setattr__(self, "offsets", frozen_array(self.offsets, "offsets", (6,)))
+
+    @classmethod
+    def nominal(cls, legs: LegSpec) -> ForceCalibration:
+        """The uncalibrated table: every gain the ADC's nominal count
+        (``legs.force_count``), no offset."""
+        return cls(np.full(6, legs.force_count), np.zeros(6))
+
+    def convert(self, counts: Any) -> np.ndarray:
+        """Forces [N] of (6,) counts (integers, or unrounded values)."""
+        return self.gains * counts + self.offsets
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, ForceCalibration):
+            return NotImplemented
+        return bool(np.array_equal(self.gains, other.gains)
+                    and np.array_equal(self.offsets, other.offsets))
+
+    def __hash__(self) -> int:
+        return hash((self.gains.tobytes(), self.offsets.tobytes()))
+
+    def to_dict(self) -> dict[str, list[float]]:
+        """JSON-ready: ``{"gains_N_per_count": [...], "offsets_N": [...]}``."""
+        return {"gains_N_per_count": self.gains.tolist(), "offsets_N": self.offsets.tolist()}
+
+    @classmethod
+    def from_dict(cls, data: Any, source: str | None = None) -> ForceCalibration:
+        """The inverse of :meth:`to_dict`.
+
+        Raises:
+            ConfigurationError: a missing or unknown key, or bad values
+                (naming ``source``).
+        """
+        keys = {"gains_N_per_count", "offsets_N"}
+        if not isinstance(data, dict) or set(data) != keys:
+            got = sorted(data) if isinstance(data, dict) else data
+            raise ConfigurationError(f"a force calibration has exactly the keys "
+                                     f"{sorted(keys)}, got {got!r}", source)
+        try:
+            return cls(data["gains_N_per_count"], data["offsets_N"])
+        except ConfigurationError as exc:
+            raise ConfigurationError(exc.message, source, exc.key) from exc
+        except (ValueError, TypeError) as exc:
+            raise ConfigurationError(str(exc), source) from exc
+
+    def save(self, path: str | Path) -> Path:
+        """Write the table as JSON to ``path`` (not overwritten: the caller
+        decides) and return the path."""
+        p = Path(path)
+        p.write_text(json.dumps(self.to_dict(), indent=2) + "\n", encoding="utf-8")
+        return p
+
+    @classmethod
+    def load(cls, path: str | Path) -> ForceCalibration:
+        """Read a table written by :meth:`save`.
+
+        Raises:
+            MissingFileError: no such file.
+            ConfigurationError: not JSON, or not a calibration.
+        """
+        p = Path(path)
+        if not p.is_file():
+            raise MissingFileError(str(p), "force calibration file")
+        try:
+            data = json.loads(p.read_text(encoding="utf-8"))
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise ConfigurationError(f"not JSON: {exc}", str(p)) from exc
+        return cls.from_dict(data, str(p))
+
+
 class Robot(abc.ABC):
     """A main-gauche-like robot seen from the workstation (RR-1003 §2.3).
 
     Units: lengths [m], speeds [m/s], forces [N] (tension positive), time [s].
+    Implementations: :class:`~gauche_pin.hardware.Emulator` (in process),
+    :class:`~gauche_pin.hardware.RemoteRobot` (over the wire protocol of
+    ``docs/protocol.md``), or a driver of real hardware.
+
+    A subclass implements the abstract members; :meth:`reset`, :meth:`stop`,
+    :meth:`close`, the context manager and :meth:`step` are built on them.
+    It calls :meth:`_check_open` where a closed robot must refuse, and
+    extends :meth:`_release` to free its link.
     """
+
+    _closed: bool = False
+
+    # -- description --------------------------------------------------------------
 
     @property
     @abc.abstractmethod
     def geometry(self) -> Geometry:
-        """The platform's geometry."""
+        """The platform's geometry, its legs' hardware in ``geometry.legs``."""
 
     @property
     @abc.abstractmethod
@@ -115,17 +250,26 @@ class Robot(abc.ABC):
         """Period of the sensor samples over the link [s]."""
 
     @property
-    @abc.abstractmethod
-    def preset(self) -> str:
-        """Name of the link preset (``"ideal"``, ``"serial_link"``, ...), with
-        ``"+overrides"`` appended when its parameters were changed."""
-
-    @property
     def lost_orders(self) -> int:
         """Orders lost so far because the robot controller's queue was full
         (each also reported by its :class:`CommandStatus`). A robot whose
-        link cannot lose orders keeps this default, 0."""
+        link cannot lose orders, or cannot tell, keeps this default, 0."""
         return 0
+
+    @property
+    def order_latency(self) -> float:
+        """How late an order may execute after the reading it answers [s]:
+        the link both ways and the robot controller's queue, as far as the
+        robot can tell (controllers count the orders in flight over this
+        time). A robot that cannot tell keeps this default, 0."""
+        return 0.0
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-ready metadata of the robot for run logs (an implementation
+        adds its own keys, e.g. an emulator's preset and seed)."""
+        return {"robot": type(self).__name__}
+
+    # -- sensors and orders -------------------------------------------------------
 
     @abc.abstractmethod
     def read(self) -> Reading:
@@ -141,13 +285,135 @@ class Robot(abc.ABC):
 
     @abc.abstractmethod
     def advance(self, duration: float) -> None:
-        """Let ``duration`` [s] pass."""
+        """Let ``duration`` [s] pass (simulated time, or the wall clock)."""
+
+    @property
+    @abc.abstractmethod
+    def force_calibration(self) -> ForceCalibration:
+        """The calibration table force counts are converted with."""
 
     @abc.abstractmethod
-    def reset(self, pose: Any = None) -> None:
-        """Bring the robot to rest at ``pose`` (default the nominal pose)."""
+    def set_force_calibration(self, calibration: ForceCalibration) -> None:
+        """Convert force counts with ``calibration`` from now on (§2.4.2)."""
+
+    # -- built on the above -------------------------------------------------------
+
+    def stop(self) -> CommandStatus:
+        """Order every leg to stand still (zero speeds)."""
+        return self.command_velocity(np.zeros(6))
 
     def step(self) -> Reading:
         """Advance one link period and return the newest reading."""
         self.advance(self.link_period)
         return self.read()
+
+    def reset(self, pose: Any = None, *, tolerance: float | None = None,
+              force_limit: float | None = None, timeout: float = 60.0) -> Reading:
+        """Bring the platform to rest at ``pose`` (default the nominal pose)
+        by a move under the robot controller's joint position servo.
+
+        The target leg lengths come from inverse kinematics; the move is
+        refused before it starts if they leave the strokes, or if a leg
+        already carries more than ``force_limit`` (the platform is then
+        loaded or in contact, and moving it is not a reset). During the
+        move the legs are watched at every sample: a force beyond the limit
+        stops them. The move ends when every measured length is within
+        ``tolerance`` of its target on two successive samples.
+
+        Args:
+            pose: the target pose (SE3 or 4×4), default
+                ``geometry.nominal_pose``.
+            tolerance: largest length error at the end [m]; default two
+                potentiometer counts (``2·legs.length_count``).
+            force_limit: largest |leg force| accepted [N]; default half the
+                force sensors' range.
+            timeout: longest duration of the move [s] (robot time).
+
+        Returns:
+            The last reading, at rest at the target.
+
+        Raises:
+            StrokeLimitError: the target is outside a leg's stroke.
+            UnsafeMoveError: a leg force beyond ``force_limit`` before or
+                during the move (``reason="force"``), or the target not
+                reached within ``timeout`` (``reason="timeout"``); the legs
+                are stopped first.
+        """
+        self._check_open()
+        g = self.geometry
+        legs = g.legs
+        target_pose = g.nominal_pose if pose is None else as_se3(pose)
+        rho = g.leg_lengths(target_pose)
+        g.check_stroke(rho)  # StrokeLimitError, before anything moves
+        tol = 2.0 * legs.length_count if tolerance is None else as_scalar(tolerance,
+                                                                          "tolerance")
+        fmax = 0.5 * legs.sensor_range if force_limit is None else as_scalar(force_limit,
+                                                                             "force_limit")
+        if not tol > 0.0 or not fmax > 0.0:
+            raise ConfigurationError(f"tolerance and force_limit must be > 0, got {tol!r} m "
+                                     f"and {fmax!r} N", key="tolerance")
+        duration = as_scalar(timeout, "timeout")
+        reading = self.read()
+        self._check_forces(reading, fmax, "before the move")
+        start = self.time
+        status = self.command_position(rho)
+        settled = 0
+        while True:
+            if status.dropped:  # the controller's queue was full: order again
+                status = self.command_position(rho)
+            self.advance(self.link_period)
+            reading = self.read()
+            self._check_forces(reading, fmax, "during the move")
+            settled = settled + 1 if np.abs(reading.leg_lengths - rho).max() <= tol else 0
+            if settled >= 2:
+                return reading
+            if self.time - start > duration:
+                self.stop()
+                error = float(np.abs(reading.leg_lengths - rho).max())
+                raise UnsafeMoveError(
+                    f"reset: the legs are still {error:.3g} m from the target after "
+                    f"{duration:g} s (tolerance {tol:.3g} m); stopped", "timeout", error, tol)
+
+    def _check_forces(self, reading: Reading, limit: float, when: str) -> None:
+        worst = int(np.argmax(np.abs(reading.leg_forces)))
+        value = float(reading.leg_forces[worst])
+        if abs(value) > limit or bool(reading.force_saturated.any()):
+            self.stop()
+            raise UnsafeMoveError(
+                f"reset refused {when}: leg {worst + 1} carries {value:.4g} N, beyond the "
+                f"move's limit ±{limit:.4g} N (or a saturated force reading); is the platform "
+                "loaded or in contact?", "force", value, limit)
+
+    # -- life cycle ---------------------------------------------------------------
+
+    @property
+    def closed(self) -> bool:
+        """Whether :meth:`close` was called."""
+        return self._closed
+
+    def close(self) -> None:
+        """Stop the legs and release the robot; idempotent. A closed robot
+        refuses every further order with
+        :class:`~gauche_pin.errors.RobotClosedError`."""
+        if self._closed:
+            return
+        try:
+            self.stop()
+        finally:
+            self._closed = True
+            self._release()
+
+    def _release(self) -> None:  # noqa: B027 - an optional hook
+        """Free the link's resources (called once, by :meth:`close`)."""
+
+    def _check_open(self) -> None:
+        """Raise :class:`~gauche_pin.errors.RobotClosedError` once closed."""
+        if self._closed:
+            raise RobotClosedError(self.describe().get("robot", type(self).__name__))
+
+    def __enter__(self) -> Robot:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+

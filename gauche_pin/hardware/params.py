@@ -13,7 +13,8 @@ field(s)                         fault, report section
                                  (shared memory): §2.3 prints "72 Hz" and
                                  "16 Hz", read as periods (SPEC §1)
 ``link_latency``                 transit time of samples and orders, §2.3
-``velocity_resolution``          velocity orders sent as integers, §2.3
+``quantize_velocity``            velocity orders sent as integers of the
+                                 DAC (``legs.velocity_bits``), §2.3
 ``queue_service_period``,        orders pile up in a queue and execute late
 ``queue_capacity``               ("empilage des ordres"), §2.3; a full queue
                                  loses new orders (``CommandStatus.dropped``,
@@ -21,12 +22,8 @@ field(s)                         fault, report section
 ``leg_delays``                   a pure delay on a jack (leg 6), §4.5
 ``position_gain``                the controller's proportional joint position
                                  servo (position orders), §4.5
-``max_leg_speed``                SKF jacks: 2 cm/s, §2.3
-``max_actuator_force``           SKF jacks: 150 daN, §2.3; the servo stalls
-                                 at 97 %, the overload clutch slips at 100 %
-                                 (``Reading.stalled``, ``Reading.slipped``)
-``force_full_scale``,            strain gauges 0-30 daN on a 12-bit ADC,
-``force_bits``                   0.15 N per count, §2.3
+``quantize_forces``              force readings are ADC counts
+                                 (``legs.force_bits`` over ±``sensor_range``)
 ``force_gain_spread``,           per-sensor a_i, b_i of f_i = a_i·mes_i + b_i,
 ``force_offset_spread``          unknown until calibrated, §2.4.2
 ``force_nonlinearity``           gauge linearity 0.01 %, §2.3
@@ -36,9 +33,17 @@ field(s)                         fault, report section
 ``glitch_rate``,                 ~5 % of readings wrong by 20-30 counts, on
 ``glitch_counts``                all sensors, §2.4.1
 ``saturation_rate``              occasional ADC saturation, §2.4.1
-``length_bits``                  linear potentiometers on a 12-bit ADC, §2.3
-``damper_damping``               the elastic dampers (k = 800 N/cm), §4.2
+``quantize_lengths``             length readings are potentiometer counts
+                                 (``legs.length_bits`` over the stroke), §2.3
+``damper_damping``               the elastic dampers' damping, §4.2
 ===============================  ============================================
+
+The legs' hardware itself -- the jacks' 2 cm/s and 150 daN (the servo
+stalls at 97 %, the overload clutch slips at 100 %: ``Reading.stalled``,
+``Reading.slipped``), the sensors' range and ADC resolutions, the damper
+stiffness -- is not a fault: it is the platform's
+:class:`~gauche_pin.spec.LegSpec`, ``geometry.legs``, which the emulator
+reads.
 
 **The presets' permanent backlog.** In ``shared_memory`` the queue serves one
 order per 20 ms while the link carries one per 16 ms (``serial_link``: 80 ms
@@ -64,20 +69,17 @@ must equal it.
 from __future__ import annotations
 
 import dataclasses
-import math
 from pathlib import Path
 from typing import Any
 
-from .._config import build, load_toml
+from .._config import Params, build, load_toml, param
 from ..errors import ConfigurationError
+from ..spec import LegSpec
 
-__all__ = ["PRESETS", "EmulatorParams", "preset"]
-
-_DAC_BITS = 12
-
+__all__ = ["PRESETS", "EmulatorParams", "check_against_legs", "preset"]
 
 @dataclasses.dataclass(frozen=True)
-class EmulatorParams:
+class EmulatorParams(Params):
     """Parameters of the hardware emulator (SI units; see the module table).
 
     Attributes:
@@ -87,8 +89,9 @@ class EmulatorParams:
             any field differs from its default.
         link_period: period of sensor samples over the link [s].
         link_latency: transit time over the link, both directions [s].
-        velocity_resolution: speed of one integer unit of a velocity order
-            [m/s]; 0 sends exact speeds.
+        quantize_velocity: send velocity orders as integers of the velocity
+            DAC (``legs.velocity_unit``, 9.8 µm/s on the main gauche); False
+            sends exact speeds.
         queue_service_period: the robot controller takes one order from its
             queue every this period [s]; 0 executes orders on arrival.
         queue_capacity: orders the queue holds; further orders are dropped
@@ -97,19 +100,15 @@ class EmulatorParams:
             [0, 10] s and a whole number of physics steps.
         position_gain: proportional gain of the controller's joint position
             servo [1/s] (used by position orders, §4.5).
-        max_leg_speed: jack speed limit [m/s].
-        max_actuator_force: jack force limit [N].
-        force_full_scale: the force ADC spans ±this [N].
-        force_bits: resolution of the force ADC [bits].
         quantize_forces: round forces to ADC counts (False: exact values).
         force_gain_spread: relative spread (uniform ±) of the true gains a_i.
         force_offset_spread: spread (uniform ±) of the true offsets b_i [N].
         force_nonlinearity: gauge non-linearity, fraction of full scale.
         force_noise: standard deviation of the force reading noise [counts].
         glitch_rate: probability that a reading has one wrong force value.
-        glitch_counts: (min, max) size of a glitch [counts], random sign.
+        glitch_counts: (min, max) size of a glitch [counts], random sign; at
+            most half the force ADC's range (checked with the legs).
         saturation_rate: probability that a reading has one saturated value.
-        length_bits: resolution of the potentiometer ADC over the stroke.
         quantize_lengths: round lengths to ADC counts (False: exact values).
         physics_dt: physics step [s]; the link and queue times must be whole
             multiples of it, and the emulator refuses a step beyond 90 % of
@@ -119,53 +118,44 @@ class EmulatorParams:
     """
 
     name: str = ""
-    link_period: float = 0.010
-    link_latency: float = 0.0
-    velocity_resolution: float = 0.0
-    queue_service_period: float = 0.0
-    queue_capacity: int = 16
-    leg_delays: tuple[float, float, float, float, float, float] = (0.0,) * 6
-    position_gain: float = 2.0
-    max_leg_speed: float = 0.02
-    max_actuator_force: float = 1500.0
-    force_full_scale: float = 300.0
-    force_bits: int = 12
+    link_period: float = param(0.010, unit="s", gt=0.0)
+    link_latency: float = param(0.0, unit="s", ge=0.0)
+    quantize_velocity: bool = False
+    queue_service_period: float = param(0.0, unit="s", ge=0.0)
+    queue_capacity: int = param(16, ge=1)
+    leg_delays: tuple[float, float, float, float, float, float] = param(
+        (0.0,) * 6, unit="s", ge=0.0, le=10.0)
+    position_gain: float = param(2.0, unit="1/s", gt=0.0)
     quantize_forces: bool = False
-    force_gain_spread: float = 0.0
-    force_offset_spread: float = 0.0
-    force_nonlinearity: float = 0.0
-    force_noise: float = 0.0
-    glitch_rate: float = 0.0
-    glitch_counts: tuple[int, int] = (21, 30)
-    saturation_rate: float = 0.0
-    length_bits: int = 12
+    force_gain_spread: float = param(0.0, ge=0.0, lt=0.5)
+    force_offset_spread: float = param(0.0, unit="N", ge=0.0)
+    force_nonlinearity: float = param(0.0, ge=0.0, lt=0.01)
+    force_noise: float = param(0.0, unit="counts", ge=0.0)
+    glitch_rate: float = param(0.0, ge=0.0, le=1.0)
+    glitch_counts: tuple[int, int] = param((21, 30), unit="counts", gt=0)
+    saturation_rate: float = param(0.0, ge=0.0, le=1.0)
     quantize_lengths: bool = False
-    physics_dt: float = 1e-3
-    damper_damping: float = 100.0
+    physics_dt: float = param(1e-3, unit="s", gt=0.0, le=0.01)
+    damper_damping: float = param(100.0, unit="N·s/m", ge=0.0)
 
     def __post_init__(self) -> None:
-        for key in ("leg_delays", "glitch_counts"):
-            value = getattr(self, key)
-            if isinstance(value, list):
-                object.__setattr__(self, key, tuple(value))
         if self.name == "":  # not given: the ideal preset's defaults, overridden or not
             overridden = any(getattr(self, f.name) != f.default
                              for f in dataclasses.fields(self) if f.name != "name")
             object.__setattr__(self, "name", "ideal" + _OVERRIDDEN if overridden else "ideal")
+        super().__post_init__()
+
+    def check(self) -> None:
+        """Cross-field checks: times in whole physics steps, a glitch range,
+        and a preset's name only on its own values."""
         _check(self)
 
-    # -- derived quantities --------------------------------------------------
-
     @property
-    def force_count(self) -> float:
-        """Nominal force of one ADC count [N] (0.146 N for ±300 N on 12 bits)."""
-        return 2.0 * self.force_full_scale / 2 ** self.force_bits
-
-    @property
-    def force_count_range(self) -> tuple[int, int]:
-        """Lowest and highest force count (bipolar ADC)."""
-        half = 2 ** (self.force_bits - 1)
-        return -half, half - 1
+    def order_latency(self) -> float:
+        """The longest time from a reading to the execution of the order that
+        answers it [s]: the link both ways, then a full queue
+        (2·link_latency + queue_capacity·queue_service_period)."""
+        return 2.0 * self.link_latency + self.queue_capacity * self.queue_service_period
 
     def with_overrides(self, source: str | None = None, **overrides: Any) -> EmulatorParams:
         """A copy with some fields replaced (validated, typed errors)."""
@@ -232,76 +222,28 @@ _TIME_TOLERANCE = 1e-9  # [s]: how far a period may be from a whole number of ph
 
 
 def _check(p: EmulatorParams) -> None:
-    """Type and range checks of every field; ConfigurationError names the key,
-    the value and the limit. Types first, so that no comparison below can
-    meet a wrong type."""
-
-    def need(ok: bool, key: str, what: str, value: Any = None) -> None:
-        if not ok:
-            shown = getattr(p, key) if value is None else value
-            raise ConfigurationError(f"{what}, got {shown!r}", key=key)
-
-    def number(value: Any) -> bool:
-        return (isinstance(value, int | float) and not isinstance(value, bool)
-                and math.isfinite(value))
-
-    def integer(value: Any) -> bool:
-        return isinstance(value, int) and not isinstance(value, bool)
-
-    need(isinstance(p.name, str) and p.name != "", "name", "must be a non-empty string")
-    for f in dataclasses.fields(p):
-        value = getattr(p, f.name)
-        if f.type in ("float", float):
-            need(number(value), f.name, "must be a finite number")
-        elif f.type in ("int", int):
-            need(integer(value), f.name, "must be an integer")
-        elif f.type in ("bool", bool):
-            need(isinstance(value, bool), f.name, "must be true or false")
-    need(isinstance(p.leg_delays, tuple | list) and len(p.leg_delays) == 6
-         and all(number(d) for d in p.leg_delays), "leg_delays",
-         "must be six finite delays [s]")
-    need(isinstance(p.glitch_counts, tuple | list) and len(p.glitch_counts) == 2
-         and all(integer(c) for c in p.glitch_counts), "glitch_counts",
-         "must be two integers (min, max) [counts]")
-    # Ranges.
-    dt = p.physics_dt
-    need(0.0 < dt <= 0.01, "physics_dt", "must be in (0, 0.01] s")
-    need(p.link_period > 0.0, "link_period", "must be > 0 s")
-    for key in ("link_latency", "velocity_resolution", "queue_service_period",
-                "force_gain_spread", "force_offset_spread", "force_nonlinearity", "force_noise",
-                "damper_damping"):
-        need(getattr(p, key) >= 0.0, key, "must be ≥ 0")
-    need(0.0 < p.max_leg_speed <= 0.02, "max_leg_speed",
-         "must be in (0, 0.02] m/s (the SKF jacks' 2 cm/s)")
-    need(p.velocity_resolution <= p.max_leg_speed, "velocity_resolution",
-         f"must not exceed max_leg_speed = {p.max_leg_speed!r} m/s")
-    need(p.queue_capacity >= 1, "queue_capacity", "must be an integer ≥ 1")
-    need(all(0.0 <= d <= MAX_LEG_DELAY for d in p.leg_delays), "leg_delays",
-         f"must be six delays in [0, {MAX_LEG_DELAY:g}] s")
-    need(p.position_gain > 0.0, "position_gain", "must be > 0 1/s")
-    need(0.0 < p.max_actuator_force <= 1500.0, "max_actuator_force",
-         "must be in (0, 1500] N (the SKF jacks' 150 daN)")
-    need(p.force_full_scale > 0.0, "force_full_scale", "must be > 0 N")
-    need(4 <= p.force_bits <= 24, "force_bits", "must be an integer in [4, 24]")
-    need(4 <= p.length_bits <= 24, "length_bits", "must be an integer in [4, 24]")
-    need(p.force_gain_spread < 0.5, "force_gain_spread", "must be < 0.5")
-    need(p.force_nonlinearity < 0.01, "force_nonlinearity", "must be < 0.01 (1 % of full scale)")
-    for key in ("glitch_rate", "saturation_rate"):
-        need(0.0 <= getattr(p, key) <= 1.0, key, "must be a probability in [0, 1]")
+    """The cross-field checks (the fields' own bounds are declared on them);
+    ConfigurationError names the key, the value and the limit."""
     lo, hi = p.glitch_counts
-    half = 2 ** (p.force_bits - 1)
-    need(0 < lo <= hi <= half, "glitch_counts",
-         f"must be two integers 0 < min ≤ max ≤ {half} (half the ADC range)")
+    if not lo <= hi:
+        raise ConfigurationError(f"must be (min, max) with min ≤ max, got {p.glitch_counts!r}",
+                                 key="glitch_counts")
     # Times are counted in physics steps: they must be whole numbers of them.
-    need(p.link_period >= dt, "link_period", f"must be ≥ physics_dt = {dt!r} s")
+    dt = p.physics_dt
+    if p.link_period < dt:
+        raise ConfigurationError(f"must be ≥ physics_dt = {dt!r} s, got {p.link_period!r}",
+                                 key="link_period")
     for key in ("link_period", "link_latency", "queue_service_period"):
         value = getattr(p, key)
-        need(abs(value - round(value / dt) * dt) <= _TIME_TOLERANCE, key,
-             f"must be a whole multiple of physics_dt = {dt!r} s (within "
-             f"{_TIME_TOLERANCE:g} s)")
+        if abs(value - round(value / dt) * dt) > _TIME_TOLERANCE:
+            raise ConfigurationError(f"must be a whole multiple of physics_dt = {dt!r} s "
+                                     f"(within {_TIME_TOLERANCE:g} s), got {value!r}", key=key)
     bad = [d for d in p.leg_delays if abs(d - round(d / dt) * dt) > _TIME_TOLERANCE]
-    need(not bad, "leg_delays", f"must be whole multiples of physics_dt = {dt!r} s (within "
-         f"{_TIME_TOLERANCE:g} s)", bad[0] if bad else None)
+    if bad:
+        raise ConfigurationError(f"must be whole multiples of physics_dt = {dt!r} s (within "
+                                 f"{_TIME_TOLERANCE:g} s), got {bad[0]!r}", key="leg_delays")
+    if p.name == "":
+        raise ConfigurationError("must be a non-empty string, got ''", key="name")
     preset_values = _PRESET_VALUES.get(p.name)
     if preset_values is not None and preset_values != p:
         changed = [f.name for f in dataclasses.fields(p)
@@ -312,6 +254,20 @@ def _check(p: EmulatorParams) -> None:
             f"{p.name + _OVERRIDDEN!r})", key="name")
 
 
+def check_against_legs(p: EmulatorParams, legs: LegSpec) -> None:
+    """The checks that need the legs' hardware: a glitch within half the force
+    ADC's range.
+
+    Raises:
+        ConfigurationError: naming ``glitch_counts``.
+    """
+    half = 2 ** (legs.force_bits - 1)
+    if p.glitch_counts[1] > half:
+        raise ConfigurationError(f"must be at most half the {legs.force_bits}-bit force ADC's "
+                                 f"range, {half} counts, got {p.glitch_counts!r}",
+                                 key="glitch_counts")
+
+
 _PRESET_VALUES: dict[str, EmulatorParams] = {}
 """The presets by name, once built: parameters named like a preset must be it."""
 
@@ -319,7 +275,7 @@ _OVERRIDDEN = "+overrides"
 
 
 _FAULTY = dict(
-    velocity_resolution=0.02 / (2 ** (_DAC_BITS - 1) - 1),  # 12-bit DAC over ±2 cm/s
+    quantize_velocity=True,
     quantize_forces=True,
     force_gain_spread=0.03,
     force_offset_spread=4.0,

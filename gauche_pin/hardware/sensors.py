@@ -1,8 +1,9 @@
 """Sensor models: strain-gauge force ADCs and potentiometer length ADCs.
 
 **Force sensors (RR-1003 §2.3, §2.4).** Each leg carries a single-axis
-strain gauge on a bipolar 12-bit ADC spanning ±30 daN: one count is
-2·300 N / 4096 ≈ 0.146 N ("about 0.15 N"). The chain from the true leg
+strain gauge on a bipolar ADC spanning ±``legs.sensor_range`` (12 bits over
+±30 daN on the main gauche: one count is 2·300 N / 4096 ≈ 0.146 N, "about
+0.15 N"; see :class:`~gauche_pin.spec.LegSpec`). The chain from the true leg
 force f (tension positive) to the count mes is::
 
     f_s = f + NL·FS·h(f/FS)          gauge non-linearity, h(x) = (3√3/2)(x³ − x)
@@ -22,21 +23,21 @@ reading (§2.4.1):
 * with probability ``saturation_rate`` one sensor reads an ADC limit.
 
 Counts are clipped to the ADC range (saturation). The robot converts counts
-with its *current* calibration table (nominal until a calibration is loaded).
+with its *current* calibration table, a
+:class:`~gauche_pin.hardware.interface.ForceCalibration` (nominal until a
+calibration is loaded).
 
-**Length sensors (§2.3).** Linear potentiometers over the stroke, on a
-12-bit ADC: one count is (ρ_max − ρ_min)/4095 ≈ 61 µm for the main gauche.
+**Length sensors (§2.3).** Linear potentiometers over the stroke, on an ADC
+of ``legs.length_bits``: one count is ``legs.length_count``,
+(ρ_max − ρ_min)/4095 ≈ 61 µm for the main gauche.
 """
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
-from .._checks import as_array
-from ..errors import ConfigurationError
-from ..geometry import Geometry
+from ..spec import LegSpec
+from .interface import ForceCalibration
 from .params import EmulatorParams
 
 __all__ = ["ForceSensors", "LengthSensors"]
@@ -50,16 +51,15 @@ class ForceSensors:
     Attributes:
         true_gains: (6,) the sensors' true a_i [N/count].
         true_offsets: (6,) the sensors' true b_i [N].
-        gains, offsets: (6,) the calibration the robot converts with.
+        calibration: the table the robot converts with.
     """
 
-    def __init__(self, params: EmulatorParams, rng: np.random.Generator) -> None:
+    def __init__(self, params: EmulatorParams, legs: LegSpec, rng: np.random.Generator) -> None:
         self.params = params
-        a = params.force_count
-        self.nominal_gain = a
-        self.gains = np.full(6, a)
-        self.offsets = np.zeros(6)
-        self.lo, self.hi = params.force_count_range
+        self.legs = legs
+        self.nominal_gain = legs.force_count
+        self.calibration = ForceCalibration.nominal(legs)
+        self.lo, self.hi = legs.force_count_range
         self.reseed(rng)
 
     def reseed(self, rng: np.random.Generator) -> None:
@@ -68,22 +68,16 @@ class ForceSensors:
         the robot converts with is kept)."""
         p = self.params
         self.rng = rng
-        self.true_gains = p.force_count * (1.0 + rng.uniform(-1.0, 1.0, 6) * p.force_gain_spread)
+        self.true_gains = self.nominal_gain * (
+            1.0 + rng.uniform(-1.0, 1.0, 6) * p.force_gain_spread)
         self.true_offsets = rng.uniform(-1.0, 1.0, 6) * p.force_offset_spread
+        for a in (self.true_gains, self.true_offsets):
+            a.flags.writeable = False
 
-    def set_calibration(self, gains: Any, offsets: Any) -> None:
-        """Load a calibration table: converted force = gains·mes + offsets.
-
-        Args:
-            gains: (6,) a_i [N/count], > 0.
-            offsets: (6,) b_i [N].
-        """
-        g = as_array(gains, "gains", (6,))
-        if not np.all(g > 0.0):
-            raise ConfigurationError(f"force gains must be > 0 N/count, got {g.tolist()}",
-                                     key="gains")
-        self.gains = g.copy()
-        self.offsets = as_array(offsets, "offsets", (6,)).copy()
+    @property
+    def true_calibration(self) -> ForceCalibration:
+        """The sensors' true (a_i, b_i), as a table."""
+        return ForceCalibration(self.true_gains, self.true_offsets)
 
     def counts(self, forces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(mes as float counts before rounding, integer counts) of one reading.
@@ -91,7 +85,7 @@ class ForceSensors:
         Glitches and saturation are drawn here, from the emulator's generator.
         """
         p = self.params
-        fs = p.force_full_scale
+        fs = self.legs.sensor_range
         f = forces
         if p.force_nonlinearity:
             x = f / fs
@@ -115,7 +109,7 @@ class ForceSensors:
 
     def convert(self, mes: np.ndarray) -> np.ndarray:
         """Forces [N] the robot reports for counts ``mes`` (its calibration)."""
-        return self.gains * mes + self.offsets
+        return self.calibration.convert(mes)
 
     def read(self, forces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(converted forces [N], integer counts, saturated mask) of one reading.
@@ -132,11 +126,11 @@ class ForceSensors:
 class LengthSensors:
     """The six potentiometer channels over the leg stroke."""
 
-    def __init__(self, params: EmulatorParams, geometry: Geometry) -> None:
+    def __init__(self, params: EmulatorParams, legs: LegSpec) -> None:
         self.params = params
-        self.lo, self.hi = geometry.stroke
-        self.top = 2 ** params.length_bits - 1
-        self.step = (self.hi - self.lo) / self.top  # [m] per count
+        self.lo, self.hi = legs.stroke
+        self.top = legs.length_count_max
+        self.step = legs.length_count  # [m] per count
 
     def read(self, lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(converted lengths [m], integer counts)."""

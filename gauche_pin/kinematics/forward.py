@@ -64,7 +64,7 @@ from ..errors import (
     ForwardKinematicsError,
     GauchePinError,
     InfeasibleLegLengthsError,
-    StrokeLimitError,
+    StrokeLimitFKError,
 )
 from ..geometry import Geometry
 from ..poses import euler_rate_matrix, euler_to_rotation, euler_unchecked
@@ -176,29 +176,6 @@ class FKResult:
     def total_iterations(self) -> int:
         """Iterations summed over every level tried."""
         return sum(a.iterations for a in self.attempts) if self.attempts else self.iterations
-
-
-class StrokeLimitFKError(InfeasibleLegLengthsError, StrokeLimitError):
-    """Forward kinematics was given a leg length outside the stroke.
-
-    Both an :class:`~gauche_pin.errors.InfeasibleLegLengthsError` (so a
-    :class:`~gauche_pin.errors.ForwardKinematicsError`) and a
-    :class:`~gauche_pin.errors.StrokeLimitError`, with ``leg``, ``value`` and
-    ``limits``; ``result`` is None.
-    """
-
-    def __init__(self, leg: int, value: float, limits: tuple[float, float]) -> None:
-        self._init_args = (leg, value, limits)
-        self.leg = leg
-        self.value = value
-        self.limits = limits
-        self.result = None
-        self.reason = "out_of_stroke"
-        Exception.__init__(
-            self,
-            f"forward kinematics: leg {leg} length {value:.6g} m is outside its stroke "
-            f"[{limits[0]:.6g}, {limits[1]:.6g}] m",
-        )
 
 
 # -- the iterations ---------------------------------------------------------------

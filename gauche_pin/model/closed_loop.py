@@ -29,7 +29,8 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .._checks import as_array, as_scalar, split_pose
+from .._checks import as_array, split_pose
+from .._config import build
 from ..errors import (
     ConfigurationError,
     GauchePinError,
@@ -38,6 +39,7 @@ from ..errors import (
     StrokeLimitError,
 )
 from ..geometry import Geometry
+from ..spec import LegSpec
 from .urdf import MassProperties, loops_text, urdf_text
 
 __all__ = ["ClosedLoopModel", "LoopClosure", "build_model", "load_model", "model_file"]
@@ -60,8 +62,7 @@ class LoopClosure:
     frame2: str
 
 
-_ROBOT_KEYS = {"urdf", "name", "family", "damper_stiffness", "nominal_position",
-               "nominal_rotation"}
+_ROBOT_KEYS = {"urdf", "name", "family", "nominal_position", "nominal_rotation"}
 
 
 def model_file(name: str) -> Path:
@@ -89,7 +90,7 @@ def _parse_loops(text: str, source: str, urdf_name: str | None = None
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigurationError(f"invalid TOML: {exc}", source) from exc
-    unknown = set(data) - {"robot", "loop"}
+    unknown = set(data) - {"robot", "legs", "loop"}
     if unknown:
         raise ConfigurationError("unknown table", source, sorted(unknown)[0])
     robot = data.get("robot")
@@ -131,13 +132,19 @@ def _parse_loops(text: str, source: str, urdf_name: str | None = None
     names = [lp.name for lp in loops]
     if len(set(names)) != len(names):
         raise ConfigurationError(f"duplicate loop names in {names}", source, "loop")
+    legs = data.get("legs")
+    if not isinstance(legs, dict):
+        raise ConfigurationError("missing [legs] table (the legs' hardware, a LegSpec)", source,
+                                 "legs")
+    robot = {**robot, "legs": build(LegSpec, legs, source, "legs.")}
     return robot, tuple(loops)
 
 
 def _robot_geometry(robot: dict[str, Any], source: str, A: np.ndarray, B: np.ndarray,
-                    stroke: tuple[float, float], default_name: str) -> Geometry:
-    """The :class:`Geometry` of a sidecar's ``[robot]`` table, typed errors only."""
-    for key in ("damper_stiffness", "nominal_position", "nominal_rotation"):
+                    default_name: str) -> Geometry:
+    """The :class:`Geometry` of a sidecar's ``[robot]`` table (with its parsed
+    ``legs``), typed errors only."""
+    for key in ("nominal_position", "nominal_rotation"):
         if key not in robot:
             raise ConfigurationError("missing key", source, f"robot.{key}")
     name = robot.get("name", default_name)
@@ -146,13 +153,12 @@ def _robot_geometry(robot: dict[str, Any], source: str, A: np.ndarray, B: np.nda
         if not isinstance(value, str):
             raise ConfigurationError(f"must be a string, got {value!r}", source, f"robot.{key}")
     try:
-        k = as_scalar(robot["damper_stiffness"], "damper_stiffness")
         p = as_array(robot["nominal_position"], "nominal_position", (3,))
         R = as_array(robot["nominal_rotation"], "nominal_rotation", (3, 3))
         H = np.eye(4)
         H[:3, :3] = R
         H[:3, 3] = p
-        return Geometry(A, B, H, stroke=stroke, damper_stiffness=k, name=name, family=family)
+        return Geometry(A, B, H, legs=robot["legs"], name=name, family=family)
     except GauchePinError as exc:
         field = getattr(exc, "name", None)
         raise ConfigurationError(str(exc), source,
@@ -416,9 +422,10 @@ def load_model(urdf_path: str | Path | None = None,
     """Load a URDF and its loop sidecar (default: the committed main gauche).
 
     The geometry is read back from the files: A_i from the universal joints'
-    placements, b_i from the ``platform_B{i}`` frames, the stroke from the
-    jack limits, and the damper stiffness, nominal pose, name and family from
-    the sidecar's ``[robot]`` table.
+    placements, b_i from the ``platform_B{i}`` frames, the legs' hardware
+    from the sidecar's ``[legs]`` table (checked against the URDF's jack and
+    damper limits), and the nominal pose, name and family from its
+    ``[robot]`` table.
 
     Args:
         urdf_path: a URDF file; default ``urdf/main_gauche.urdf`` (found in
@@ -452,6 +459,13 @@ def load_model(urdf_path: str | Path | None = None,
     if np.ptp(lo) > 0.0 or np.ptp(hi) > 0.0 or np.ptp(dmax) > 0.0:
         raise GeometryError("the six legs must share one stroke and one damper range")
     # The jack's range is the leg stroke less the damper's travel at each end.
+    legs: LegSpec = robot["legs"]
     stroke = (float(lo[0] - dmax[0]), float(hi[0] + dmax[0]))
-    geometry = _robot_geometry(robot, source, A, B, stroke, upath.stem)
+    if (abs(stroke[0] - legs.stroke[0]) > 1e-12 or abs(stroke[1] - legs.stroke[1]) > 1e-12
+            or abs(float(dmax[0]) - legs.max_damper_deflection) > 1e-12):
+        raise ConfigurationError(
+            f"the URDF's jack and damper limits give the stroke {stroke} m and the damper "
+            f"travel ±{float(dmax[0]):.6g} m, not the sidecar's {legs.stroke} m and "
+            f"±{legs.max_damper_deflection:.6g} m", source, "legs.stroke")
+    geometry = _robot_geometry(robot, source, A, B, upath.stem)
     return _assemble(model, geometry, loops, source)

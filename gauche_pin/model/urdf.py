@@ -42,7 +42,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from .._config import bounds_of
 from ..geometry import Geometry
+from ..spec import LegSpec
 
 __all__ = ["MassProperties", "leg_frame_rotations", "loops_text", "urdf_text", "write_model_files"]
 
@@ -147,6 +149,7 @@ def urdf_text(geometry: Geometry, masses: MassProperties | None = None,
     """The URDF of ``geometry``'s opened tree (see the module docstring)."""
     m = MassProperties() if masses is None else masses
     lo, hi = geometry.stroke
+    legs = geometry.legs
     dmax = geometry.max_damper_deflection
     rotations = leg_frame_rotations(geometry)
     out = [
@@ -210,8 +213,8 @@ def urdf_text(geometry: Geometry, masses: MassProperties | None = None,
             f'    <child link="leg{k}_rod"/>',
             '    <origin xyz="0 0 0" rpy="0 0 0"/>',
             '    <axis xyz="0 0 1"/>',
-            f'    <limit lower="{_num(lo + dmax)}" upper="{_num(hi - dmax)}" effort="1500" '
-            'velocity="0.02"/>',
+            f'    <limit lower="{_num(lo + dmax)}" upper="{_num(hi - dmax)}" '
+            f'effort="{_num(legs.max_force)}" velocity="{_num(legs.max_speed)}"/>',
             "  </joint>",
             f'  <link name="leg{k}_tip">',
             _inertial(m.tip_mass, (0.0, 0.0, 0.0), tip, "    ").rstrip("\n"),
@@ -221,7 +224,8 @@ def urdf_text(geometry: Geometry, masses: MassProperties | None = None,
             f'    <child link="leg{k}_tip"/>',
             '    <origin xyz="0 0 0" rpy="0 0 0"/>',
             '    <axis xyz="0 0 1"/>',
-            f'    <limit lower="{_num(-dmax)}" upper="{_num(dmax)}" effort="1500" velocity="1"/>',
+            f'    <limit lower="{_num(-dmax)}" upper="{_num(dmax)}" '
+            f'effort="{_num(legs.max_force)}" velocity="1"/>',
             "  </joint>",
             f'  <link name="platform_B{k}"/>',
             f'  <joint name="platform_to_B{k}" type="fixed">',
@@ -232,6 +236,18 @@ def urdf_text(geometry: Geometry, masses: MassProperties | None = None,
         ]
     out.append("</robot>")
     return "\n".join(line for line in out if line != "") + "\n"
+
+
+def _legs_lines(legs: LegSpec) -> list[str]:
+    """``key = value  # [unit]`` lines of every :class:`LegSpec` field."""
+    out = []
+    for f in dataclasses.fields(legs):
+        value = getattr(legs, f.name)
+        text = ("[" + ", ".join(_num(x) for x in value) + "]" if isinstance(value, tuple)
+                else str(value) if isinstance(value, int) else _num(value))
+        unit = bounds_of(LegSpec, f.name).unit
+        out.append(f"{f.name} = {text}" + (f"  # [{unit}]" if unit else ""))
+    return out
 
 
 def loops_text(geometry: Geometry, urdf_name: str = "main_gauche.urdf") -> str:
@@ -247,10 +263,12 @@ def loops_text(geometry: Geometry, urdf_name: str = "main_gauche.urdf") -> str:
         f'urdf = "{urdf_name}"',
         f"name = {json.dumps(geometry.name)}",
         f"family = {json.dumps(geometry.family)}",
-        f"damper_stiffness = {_num(geometry.damper_stiffness)}  # [N/m]",
         f"nominal_position = [{', '.join(_num(x) for x in p.translation)}]  # [m]",
         "nominal_rotation = [" + ", ".join(
             "[" + ", ".join(_num(x) for x in row) + "]" for row in p.rotation) + "]",
+        "",
+        "[legs]  # the legs' hardware: gauche_pin.spec.LegSpec",
+        *_legs_lines(geometry.legs),
         "",
     ]
     for k in range(1, 7):

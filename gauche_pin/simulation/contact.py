@@ -42,7 +42,7 @@ from .._checks import as_array, as_scalar
 from ..errors import ConfigurationError, NonFiniteError
 from ..kinematics._kernels import pose_matrix_fast
 
-__all__ = ["NO_CONTACT", "Contact", "ContactInfo", "check_twist_dt", "frozen", "positive"]
+__all__ = ["NO_CONTACT", "Contact", "ContactInfo", "check_twist_dt"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -156,22 +156,6 @@ class Contact(abc.ABC):
         """Elastic energy stored in the contact springs [J] (normal and
         friction), for energy-balance checks."""
         return 0.0
-
-
-def positive(value: float, name: str, *, allow_zero: bool = False) -> float:
-    """A finite parameter > 0 (≥ 0 with ``allow_zero``), or ConfigurationError."""
-    x = as_scalar(value, name)
-    if x < 0.0 or (x == 0.0 and not allow_zero):
-        raise ConfigurationError(f"{name} = {x!r} must be {'≥' if allow_zero else '>'} 0",
-                                 key=name)
-    return x
-
-
-def frozen(a: Any) -> np.ndarray:
-    """A read-only float copy."""
-    out = np.array(a, dtype=float)
-    out.setflags(write=False)
-    return out
 
 
 def check_twist_dt(twist: Any, dt: Any) -> list[float]:

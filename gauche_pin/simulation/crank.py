@@ -35,9 +35,9 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import as_array
+from .._checks import as_array, as_positive, readonly
 from ..errors import ConfigurationError, GeometryError
-from .contact import Contact, frozen, positive
+from .contact import Contact
 from .friction import BristleFriction
 
 __all__ = ["Crank"]
@@ -84,19 +84,19 @@ class Crank(Contact):
         c_t: float = 490.0,
     ) -> None:
         super().__init__()
-        self.centre = frozen(as_array(centre, "centre", (3,)))
-        self.radius = positive(radius, "radius")
-        self.handle = frozen(as_array(handle, "handle", (3,)))
+        self.centre = readonly(as_array(centre, "centre", (3,)))
+        self.radius = as_positive(radius, "radius")
+        self.handle = readonly(as_array(handle, "handle", (3,)))
         a = as_array(axis, "axis", (3,))
         na = float(np.linalg.norm(a))
         if not na > 1e-9:
             raise ConfigurationError(f"axis has norm {na:.3g}, must exceed 1e-9", key="axis")
-        self.axis = frozen(a / na)
-        self.stiffness = positive(stiffness, "stiffness")
-        self.damping = positive(damping, "damping", allow_zero=True)
-        self.friction_torque = positive(friction_torque, "friction_torque", allow_zero=True)
-        self.viscous = positive(viscous, "viscous", allow_zero=True)
-        self.friction = BristleFriction(1, positive(k_t, "k_t"), positive(c_t, "c_t",
+        self.axis = readonly(a / na)
+        self.stiffness = as_positive(stiffness, "stiffness")
+        self.damping = as_positive(damping, "damping", allow_zero=True)
+        self.friction_torque = as_positive(friction_torque, "friction_torque", allow_zero=True)
+        self.viscous = as_positive(viscous, "viscous", allow_zero=True)
+        self.friction = BristleFriction(1, as_positive(k_t, "k_t"), as_positive(c_t, "c_t",
                                                                       allow_zero=True))
         # Orthonormal (e1, e2, axis): the angle is measured from e1 about the axis.
         helper = np.eye(3)[int(np.argmin(np.abs(self.axis)))]

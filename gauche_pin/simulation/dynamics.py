@@ -98,8 +98,6 @@ from ..statics import leg_forces_from_wrench
 
 __all__ = ["DynamicsParams", "PlatformDynamics"]
 
-MAX_PAYLOAD_MASS = 1000.0
-"""Heaviest payload accepted [kg]: beyond the jacks' total 6 × 150 daN."""
 MAX_PAYLOAD_OFFSET = 1.0
 """Farthest payload centre of mass from C accepted [m] (the platform is 20 cm wide)."""
 
@@ -127,7 +125,6 @@ class DynamicsParams:
         damper_damping: viscous damping c of each elastic damper [N·s/m]
             (not given by the report; 100 N·s/m gives the vertical mode of the
             main gauche a damping ratio of about 0.25).
-        max_actuator_force: the jack's force limit [N] (150 daN, §2.3).
         masses: link masses and inertias (see :class:`MassProperties`).
         operator_refresh: Pinocchio's constrained dynamics and their
             derivative with respect to the forces (the reduced inverse mass
@@ -141,16 +138,14 @@ class DynamicsParams:
 
     dt: float = 1e-3
     damper_damping: float = 100.0
-    max_actuator_force: float = 1500.0
     masses: MassProperties = dataclasses.field(default_factory=MassProperties)
     operator_refresh: int = 20
     refresh_distance: float = 1e-5
 
     def __post_init__(self) -> None:
-        for name in ("dt", "max_actuator_force"):
-            value = as_scalar(getattr(self, name), name)
-            if value <= 0.0:
-                raise ConfigurationError(f"{name} must be > 0, got {value!r}", key=name)
+        dt = as_scalar(self.dt, "dt")
+        if dt <= 0.0:
+            raise ConfigurationError(f"dt must be > 0, got {dt!r}", key="dt")
         n = self.operator_refresh
         if isinstance(n, bool) or not isinstance(n, int) or n < 1:
             raise ConfigurationError(f"operator_refresh must be an integer ≥ 1, got {n!r}",
@@ -225,7 +220,7 @@ class PlatformDynamics:
         self._legs_offset = -np.einsum("ikm,mi->ki", RLT, self._A).ravel()
         self._k = geometry.damper_stiffness
         self._c = self.params.damper_damping
-        self._fmax = self.params.max_actuator_force
+        self._fmax = geometry.legs.max_force  # the jacks' force limit (§2.3)
         self._fstop = STALL_FRACTION * self._fmax
         self._dt = self.params.dt
         # The jack's own range: the leg stroke less the damper travel at each
@@ -338,6 +333,12 @@ class PlatformDynamics:
             model.appendBodyToJoint(length, tip, pin.SE3.Identity())
         return model
 
+    @property
+    def max_payload_mass(self) -> float:
+        """Heaviest payload accepted [kg]: the six jacks' total force limit
+        over g, 6·max_force/g (917 kg on the main gauche)."""
+        return 6.0 * self._fmax / float(-GRAVITY[2])
+
     def set_payload(self, mass: float, com: Any, inertia: Any = None) -> None:
         """Add a payload on the platform (replaces the previous one).
 
@@ -351,10 +352,11 @@ class PlatformDynamics:
         static equilibrium, or let the dynamics respond to the new load.
         """
         m = as_scalar(mass, "mass")
-        if not 0.0 <= m <= MAX_PAYLOAD_MASS:
+        heaviest = self.max_payload_mass
+        if not 0.0 <= m <= heaviest:
             raise ConfigurationError(
-                f"payload mass must be in [0, {MAX_PAYLOAD_MASS:g}] kg (the six jacks hold "
-                f"6 × 150 daN, about 917 kg), got {m!r}", key="mass")
+                f"payload mass must be in [0, {heaviest:.4g}] kg (the six jacks' total force "
+                f"6 × {self._fmax:g} N over g), got {m!r}", key="mass")
         c = as_array(com, "com", (3,)).copy()
         if float(np.linalg.norm(c)) > MAX_PAYLOAD_OFFSET:
             raise ConfigurationError(

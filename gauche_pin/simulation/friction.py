@@ -51,22 +51,10 @@ import math
 
 import numpy as np
 
+from .._checks import as_positive
 from ..errors import ConfigurationError, InputShapeError, NonFiniteError
 
 __all__ = ["BristleFriction"]
-
-
-def _positive(value: float, name: str, *, allow_zero: bool = False) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError) as exc:
-        raise InputShapeError(name, np.shape(value), "a scalar") from exc
-    if not math.isfinite(x):
-        raise NonFiniteError(name, value)
-    if x < 0.0 or (x == 0.0 and not allow_zero):
-        limit = "≥ 0" if allow_zero else "> 0"
-        raise ConfigurationError(f"{name} = {x!r} must be {limit}", key=name)
-    return x
 
 
 class BristleFriction:
@@ -90,8 +78,8 @@ class BristleFriction:
         if n_points < 1:
             raise ConfigurationError(f"n_points = {n_points} must be ≥ 1", key="n_points")
         self.n_points = int(n_points)
-        self.k_t = _positive(k_t, "k_t")
-        self.c_t = _positive(c_t, "c_t", allow_zero=True)
+        self.k_t = as_positive(k_t, "k_t")
+        self.c_t = as_positive(c_t, "c_t", allow_zero=True)
         # One row per slot: anchor (3) then the deflection s after the last update (3) [m].
         self._state = np.zeros((self.n_points, 6))
         self._anchor = self._state[:, :3]

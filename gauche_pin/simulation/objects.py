@@ -47,10 +47,10 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .._checks import as_array
+from .._checks import as_array, as_positive, readonly
 from ..errors import ConfigurationError
 from ..kinematics._kernels import pose_matrix_fast
-from .contact import NO_CONTACT, Contact, frozen, positive
+from .contact import NO_CONTACT, Contact
 from .friction import BristleFriction
 from .outline import Closest, Outline, PrismPoint, contactor_coil, flat_spanner, wooden_block
 
@@ -99,11 +99,11 @@ class PlanarObjectContact(Contact):
             raise ConfigurationError(f"outline must be an Outline, got {type(outline).__name__}",
                                      key="outline")
         self.outline = outline
-        self.tool_position = frozen(as_array(tool_position, "tool_position", (3,)))
-        self.r_tool = positive(r_tool, "r_tool")
-        self.k_n = positive(k_n, "k_n")
-        self.c_n = positive(c_n, "c_n", allow_zero=True)
-        self.friction = BristleFriction(1, positive(k_t, "k_t"), positive(c_t, "c_t",
+        self.tool_position = readonly(as_array(tool_position, "tool_position", (3,)))
+        self.r_tool = as_positive(r_tool, "r_tool")
+        self.k_n = as_positive(k_n, "k_n")
+        self.c_n = as_positive(c_n, "c_n", allow_zero=True)
+        self.friction = BristleFriction(1, as_positive(k_t, "k_t"), as_positive(c_t, "c_t",
                                                                       allow_zero=True))
         self._tool = tuple(self.tool_position.tolist())
         self._b: tuple[float, float, float] | None = None  # tool point stuck on, world [m]

@@ -16,11 +16,11 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._checks import as_array, as_scalar
+from .._checks import as_array, as_scalar, readonly
 from ..errors import ConfigurationError, GeometryError
-from .contact import frozen
 
-__all__ = ["Closest", "Outline", "PrismPoint", "contactor_coil", "flat_spanner", "wooden_block"]
+__all__ = ["OUTLINES", "Closest", "Outline", "PrismPoint", "contactor_coil", "flat_spanner",
+           "wooden_block"]
 
 _TINY = 1e-12  # [m] below this the direction to the nearest point is the feature's normal
 
@@ -133,7 +133,7 @@ class Outline:
         A = V[:, 0] + 1j * V[:, 1]
         Ec = E[:, 0] + 1j * E[:, 1]
         for name, value in (
-            ("vertices", frozen(V)), ("z_min", z_min), ("z_max", z_max), ("mu", frozen(mu)),
+            ("vertices", readonly(V)), ("z_min", z_min), ("z_max", z_max), ("mu", readonly(mu)),
             ("mu_cap", mu_cap), ("_A", A), ("_E", Ec), ("_cE", np.conj(Ec)),
             ("_il2", 1.0 / length**2),
             ("_edges_py", tuple(((float(a.real), float(a.imag)), (float(e.real), float(e.imag)),
@@ -449,3 +449,8 @@ def flat_spanner() -> Outline:
         (-75.0, -5.0),
     ]) * mm
     return Outline(v, 0.0, 0.005, 0.15, 0.15, "flat spanner")
+
+
+OUTLINES = {"contactor_coil": contactor_coil, "wooden_block": wooden_block,
+            "flat_spanner": flat_spanner}
+"""The objects of §2.5.1 by name (their outlines document the dimensions)."""

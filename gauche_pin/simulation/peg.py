@@ -54,10 +54,10 @@ from typing import Any, Literal
 import numpy as np
 import pinocchio as pin
 
-from .._checks import as_array
+from .._checks import as_array, as_positive, readonly
 from ..errors import ConfigurationError
 from ..kinematics._kernels import pose_matrix_fast
-from .contact import NO_CONTACT, Contact, ContactInfo, frozen, positive
+from .contact import NO_CONTACT, Contact, ContactInfo
 from .friction import BristleFriction
 
 __all__ = ["BORE", "BOTTOM", "CHAMFER", "FACE", "PegInHole"]
@@ -124,16 +124,16 @@ class PegInHole(Contact):
             raise ConfigurationError(f"shape = {shape!r} must be 'cube' or 'cylinder'",
                                      key="shape")
         self.shape = shape
-        self.entrance = frozen(as_array(entrance, "entrance", (3,)))
-        self.size = positive(size, "size")
-        self.length = positive(length, "length", allow_zero=True)
-        self.tip = frozen(as_array(tip, "tip", (3,)))
-        self.depth = None if depth is None else positive(depth, "depth")
-        self.chamfer = positive(chamfer, "chamfer", allow_zero=True)
-        self.clearance = positive(clearance, "clearance", allow_zero=True)
-        self.mu = positive(mu, "mu", allow_zero=True)
-        self.stiffness = positive(stiffness, "stiffness")
-        self.damping = positive(damping, "damping", allow_zero=True)
+        self.entrance = readonly(as_array(entrance, "entrance", (3,)))
+        self.size = as_positive(size, "size")
+        self.length = as_positive(length, "length", allow_zero=True)
+        self.tip = readonly(as_array(tip, "tip", (3,)))
+        self.depth = None if depth is None else as_positive(depth, "depth")
+        self.chamfer = as_positive(chamfer, "chamfer", allow_zero=True)
+        self.clearance = as_positive(clearance, "clearance", allow_zero=True)
+        self.mu = as_positive(mu, "mu", allow_zero=True)
+        self.stiffness = as_positive(stiffness, "stiffness")
+        self.damping = as_positive(damping, "damping", allow_zero=True)
         for name, value, low in (("n_rim", n_rim, 3), ("n_stations", n_stations, 1)):
             if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
                 raise ConfigurationError(f"{name} = {value!r} must be an integer ≥ {low}",
@@ -151,7 +151,7 @@ class PegInHole(Contact):
         pts = [np.column_stack((np.full(self.n_rim, self.tip[0] - s),
                                 self.tip[1] + rim[:, 0], self.tip[2] + rim[:, 1])) for s in lam]
         pts.append(self.tip[None, :])
-        self.points = frozen(np.vstack(pts))
+        self.points = readonly(np.vstack(pts))
         """(P, 3) sampled peg points, platform frame [m]: station after station
         from the tip, then the tip centre."""
         P = self.points.shape[0]
@@ -165,7 +165,7 @@ class PegInHole(Contact):
         self.slot_points = slot_points
         """(S,) the sampled point of each slot (the cube's sides y, z interleaved)."""
         S = slot_points.size
-        self.friction = BristleFriction(S, positive(k_t, "k_t"), positive(c_t, "c_t",
+        self.friction = BristleFriction(S, as_positive(k_t, "k_t"), as_positive(c_t, "c_t",
                                                                       allow_zero=True))
         self._tip_rows = tip_rows
         self._n_lat = n_lat

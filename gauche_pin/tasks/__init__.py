@@ -1,37 +1,65 @@
 """The report's experiments as runnable tasks (RR-1003 chapter 2).
 
-Each task reads a declarative TOML definition (``controllers/``), runs on the
-emulator through the controllers of :mod:`gauche_pin.control`, and writes a
-:class:`RunLog`, the report's figures (:mod:`gauche_pin.tasks.plots`) and its
-statistics:
+Each task reads a declarative TOML definition (``controllers/``), runs on
+any :class:`~gauche_pin.hardware.Robot` (by default the emulator of its
+preset and scene) through the controllers of :mod:`gauche_pin.control`, and
+writes a :class:`RunLog`, the report's figures and its statistics.
 
-* :class:`ContourTask` -- contour following of §2.5 (the coil, the wooden
-  block, the spanner), with the recovery of Figs 2.13-2.14
-  (:class:`ContactRecovery`) and the line fit (:class:`LineFit`);
-* :class:`CrankTask` -- the crank of §2.8.
+Where things are:
 
-Post-processing: :func:`contour_stats` (§2.5.1), :func:`filtered_contour`,
-:func:`fit_polygon` and :func:`reference_trajectory` (§2.6),
-:func:`edge_friction` (§2.7), :func:`fit_circle` (§2.8).
+=======================  ====================================================
+``tasks/base.py``        :class:`Task`, :class:`TaskParams`, the registry and
+                         :func:`load_task`: what every experiment has
+``tasks/log.py``         :class:`RunLog`, the run's log (``log.csv``,
+                         ``run.json``)
+``tasks/following.py``   the force-following loop (:func:`follow`) shared by
+                         the §2.5 and §2.8 experiments
+``tasks/contour.py``     **experiment** §2.5: contour following
+                         (:class:`ContourTask`)
+``tasks/crank.py``       **experiment** §2.8: the crank (:class:`CrankTask`)
+``tasks/hooks/``         the controller hooks the experiments plug in: the
+                         lost-contact recovery of Figs 2.13-2.14
+                         (:class:`ContactRecovery`), the line fit of §2.5
+                         (:class:`LineFit`), the polygon guide of §2.6
+                         (:class:`PolygonGuide`)
+``tasks/post/``          the post-processing of a run's log: statistics
+                         (§2.5.1), polygon and reference path (§2.6),
+                         friction per edge (§2.7), circle (§2.8), figures
+=======================  ====================================================
+
+**The next experiment** (calibration, assembly, localisation, the delayed
+jack) is one module ``tasks/<experiment>.py`` holding its ``Params`` (a
+:class:`TaskParams` subclass: the ``[task]`` keys, units and bounds declared
+on the fields), its :class:`Task` subclass (``kind``, ``scene``,
+``execute`` on the Robot interface only, ``details`` for its summary), and
+``controllers/<experiment>.toml``; its post-processing goes in
+``tasks/post/``, its controller hooks in ``tasks/hooks/``. Registering the
+``kind`` is enough for ``gauche-pin run`` to run it.
 """
 
 from .base import TASKS, Task, TaskParams, TaskResult, load_task
-from .circle import Circle, fit_circle
-from .contour import OBJECTS, ContourParams, ContourTask
+from .contour import ContourParams, ContourTask
 from .crank import CrankParams, CrankTask
 from .following import FollowingTask, follow
-from .friction import EdgeFriction, edge_friction
-from .guide import PolygonGuide
-from .linefit import LineFit
+from .hooks import ContactRecovery, LineFit, PolygonGuide
 from .log import CONTOUR_COLUMNS, MODE_CODES, RunLog
-from .polygon import Polygon, ReferencePath, fit_polygon, reference_trajectory
-from .recovery import ContactRecovery
-from .stats import ContourStats, contour_stats, filtered_contour
+from .post import (
+    Circle,
+    ContourStats,
+    EdgeFriction,
+    Polygon,
+    ReferencePath,
+    contour_stats,
+    edge_friction,
+    filtered_contour,
+    fit_circle,
+    fit_polygon,
+    reference_trajectory,
+)
 
 __all__ = [
     "CONTOUR_COLUMNS",
     "MODE_CODES",
-    "OBJECTS",
     "TASKS",
     "Circle",
     "ContactRecovery",

@@ -1,16 +1,16 @@
-"""Task definitions: the declarative TOML of an experiment, and its run.
+"""Task definitions: the declarative TOML of an experiment, and its run on any robot.
 
 A task file holds up to three tables::
 
     [task]
     type = "contour"          # the registry name of the task class
     object = "wooden_block"   # the task's own keys (its Params dataclass)
-    preset = "shared_memory"  # the link preset of the emulator
-    seed = 0
+    preset = "shared_memory"  # the emulator's link preset (when the task
+    seed = 0                  # builds its own emulator)
 
     [controller]              # the controller's keys (HybridForceParams, ...);
     force_setpoint = 5.0      # the task fills in limits.period and
-                              # limits.latency from the link unless given
+                              # limits.latency from the robot unless given
 
     [emulator]                # optional overrides of the preset's parameters
     force_noise = 0.3
@@ -18,6 +18,13 @@ A task file holds up to three tables::
 :func:`load_task` validates the whole file when it is loaded: an unknown
 table or key, a wrong type or an out-of-range value raises a
 :class:`~gauche_pin.errors.ConfigurationError` naming the file and the key.
+
+**Any robot.** :meth:`Task.run` runs the experiment on the robot it is
+given, through the :class:`~gauche_pin.hardware.interface.Robot` interface
+only, or on an emulator it builds from its ``preset``, ``seed``,
+``[emulator]`` table and :meth:`Task.scene` (:meth:`Task.make_robot`). The
+scene (the object and the tool, the crank) is the emulator's setup; on
+another robot the operator installs it as the task describes it.
 """
 
 from __future__ import annotations
@@ -29,17 +36,22 @@ import time
 import typing
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, ClassVar, Literal
+from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
-from .._config import build, load_toml
+from .._config import Params, build, load_toml, param
 from ..control.base import controller_from_table
-from ..control.cycle import QPController, is_number, require
+from ..control.cycle import QPController
 from ..errors import ConfigurationError
-from ..hardware import Emulator
+from ..geometry import Geometry
+from ..hardware.interface import Robot
 from ..hardware.params import PRESETS, EmulatorParams, from_mapping
+from ..hardware.truth import SupportsTruth
 from .log import RunLog
 
-__all__ = ["TASKS", "Task", "TaskParams", "TaskResult", "load_task"]
+if TYPE_CHECKING:  # pragma: no cover
+    from ..simulation.scene import Scene
+
+__all__ = ["TASKS", "Progress", "Task", "TaskParams", "TaskResult", "load_task"]
 
 TASKS: dict[str, type[Task]] = {}
 """Task classes by registry name."""
@@ -49,36 +61,33 @@ Progress = Callable[[float, str], None]
 
 
 @dataclasses.dataclass(frozen=True)
-class TaskParams:
+class TaskParams(Params):
     """Keys every task has (the ``[task]`` table).
 
     Attributes:
         name: a label for the outputs (default: the file's stem).
-        preset: the emulator's link preset: ``"ideal"``, ``"shared_memory"``
-            (16 ms) or ``"serial_link"`` (72 ms), §2.3.
-        seed: seed of the emulator's random generator.
-        max_time: the longest simulated run [s], a safety stop.
-        calibration: ``"exact"`` loads the force sensors' true gains and
-            offsets, as a perfect calibration (§2.4.2) would leave them;
-            ``"none"`` keeps the nominal conversion (errors of a few N).
+        preset: the link preset of the emulator the task builds when it is
+            given no robot: ``"ideal"``, ``"shared_memory"`` (16 ms) or
+            ``"serial_link"`` (72 ms), §2.3.
+        seed: seed of that emulator's random generator.
+        max_time: the longest run [s] (robot time), a safety stop.
+        calibration: the force calibration the robot converts counts with:
+            ``"exact"`` loads the sensors' true gains and offsets, as a
+            perfect calibration (§2.4.2) would leave them (only on a robot
+            that knows them, an emulator); ``"none"`` keeps the robot's
+            current table (an emulator's is nominal: errors of a few N).
     """
 
     name: str = ""
-    preset: Literal["ideal", "shared_memory", "serial_link"] = "shared_memory"
-    seed: int = 0
-    max_time: float = 1800.0
+    preset: str = "shared_memory"
+    seed: int = param(0, ge=0, lt=2**63)
+    max_time: float = param(1800.0, unit="s", gt=0.0, le=86400.0)
     calibration: Literal["exact", "none"] = "exact"
 
-    def __post_init__(self) -> None:
-        require(self, isinstance(self.name, str), "name", "must be a string")
-        require(self, self.preset in PRESETS, "preset",
-                f"must be one of {', '.join(PRESETS)}")
-        require(self, isinstance(self.seed, int) and not isinstance(self.seed, bool)
-                and 0 <= self.seed < 2**63, "seed", "must be an integer in [0, 2⁶³)")
-        require(self, is_number(self.max_time, 0.0, strict=True) and self.max_time <= 86400.0,
-                "max_time", "must be in (0, 86400] s")
-        require(self, self.calibration in ("exact", "none"), "calibration",
-                "must be 'exact' or 'none'")
+    def check(self) -> None:
+        if self.preset not in PRESETS:
+            raise ConfigurationError(f"must be one of {', '.join(PRESETS)}, got {self.preset!r}",
+                                     key="preset")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,7 +99,7 @@ class TaskResult:
         stats: the task's statistics (JSON-serialisable).
         files: the files written (empty without an output folder).
         stop: why the run ended.
-        sim_time: simulated time [s].
+        sim_time: duration of the run in robot time [s].
         wall_time: wall-clock time of the run [s].
     """
 
@@ -103,14 +112,17 @@ class TaskResult:
 
     @property
     def real_time_factor(self) -> float:
-        """Simulated seconds per wall-clock second."""
+        """Robot seconds per wall-clock second."""
         return self.sim_time / self.wall_time if self.wall_time > 0.0 else math.inf
 
 
 class Task(abc.ABC):
     """An experiment: parameters, a controller table and emulator overrides.
 
-    Subclasses set ``kind`` and ``Params`` and implement :meth:`run`.
+    Subclasses set ``kind`` and ``Params``, and implement :meth:`execute`
+    (the procedure, on the :class:`~gauche_pin.hardware.interface.Robot`
+    interface only) and, when the experiment has an environment,
+    :meth:`scene`; they extend :meth:`details` (their lines of :meth:`summary`).
 
     Args:
         params: the task's parameters (a ``Params`` instance).
@@ -138,13 +150,14 @@ class Task(abc.ABC):
         self.source = source
         self.controller_table = {"type": self.controller_type, **(controller or {})}
         self.emulator_overrides = dict(emulator or {})
-        # Validate both tables now, with the link's period, not at run time.
+        # Validate both tables now, with the preset's link, not at run time.
         if "preset" in self.emulator_overrides:
             raise ConfigurationError("the preset is the task's key (task.preset)", source,
                                      "emulator.preset")
-        self.emulator_params = from_mapping(
+        self.emulator_params: EmulatorParams = from_mapping(
             {"preset": self.params.preset, **self.emulator_overrides}, source, "emulator.")
-        self.make_controller(self.emulator_params)
+        self.make_controller(self.emulator_params.link_period,
+                             self.emulator_params.order_latency)
 
     @classmethod
     def from_params(cls, controller: dict[str, Any] | None = None,
@@ -164,52 +177,118 @@ class Task(abc.ABC):
             return str(self.params.name)
         return Path(self.source).stem if self.source else self.kind
 
-    def make_robot(self) -> Emulator:
-        """The emulator of the task's preset, overrides, seed and calibration."""
-        robot = Emulator(self.emulator_params, seed=self.params.seed)
-        if self.params.calibration == "exact":
-            robot.set_force_calibration(*robot.true_force_calibration)
-        return robot
+    # -- the robot and its setup ---------------------------------------------------
 
-    def make_controller(self, emulator: EmulatorParams) -> QPController:
-        """The controller of the ``[controller]`` table, its period and latency
-        set from the link unless the table gives them."""
+    def scene(self, geometry: Geometry) -> Scene | None:
+        """The experiment's environment on a platform of ``geometry`` (the
+        object and the tool, the crank), or None for free space."""
+        return None
+
+    def make_robot(self, geometry: Geometry | None = None) -> Robot:
+        """The emulator of the task's preset, overrides, seed and scene (the
+        robot :meth:`run` uses when it is given none)."""
+        from ..families import main_gauche
+        from ..hardware.emulator import Emulator
+
+        g = main_gauche() if geometry is None else geometry
+        return Emulator(self.emulator_params, g, seed=self.params.seed, scene=self.scene(g))
+
+    def prepare(self, robot: Robot) -> None:
+        """Set the robot up for the run through its interface: load the force
+        calibration the task asks for.
+
+        Raises:
+            ConfigurationError: ``calibration = "exact"`` on a robot that does
+                not know its sensors' true coefficients.
+        """
+        if self.params.calibration == "exact":
+            if not (isinstance(robot, SupportsTruth) and robot.has_truth):
+                raise ConfigurationError(
+                    f"calibration 'exact' needs a robot that knows its sensors' true "
+                    f"coefficients (an emulator), not {robot.describe().get('robot')!r}; "
+                    "use calibration = 'none' with a calibrated robot", self.source,
+                    "task.calibration")
+            robot.set_force_calibration(robot.true_force_calibration)
+
+    def make_controller(self, period: float, latency: float,
+                        geometry: Geometry | None = None) -> QPController:
+        """The controller of the ``[controller]`` table for a link of ``period``
+        [s] and orders ``latency`` [s] late, which set the limits' period and
+        latency unless the table gives them.
+
+        Raises:
+            ConfigurationError: a bad table, or a period that is not the link's.
+        """
         table = dict(self.controller_table)
-        limits = dict(table.get("limits", {}))
-        if not isinstance(table.get("limits", {}), dict):
+        limits_table = table.get("limits", {})
+        if not isinstance(limits_table, dict):
             raise ConfigurationError("must be a table", self.source, "controller.limits")
-        limits.setdefault("period", emulator.link_period)
-        limits.setdefault("latency", 2 * emulator.link_latency
-                          + emulator.queue_capacity * emulator.queue_service_period)
-        if abs(limits["period"] - emulator.link_period) > 1e-12:
+        limits = dict(limits_table)
+        limits.setdefault("period", period)
+        limits.setdefault("latency", latency)
+        if abs(limits["period"] - period) > 1e-12:
             raise ConfigurationError(
-                f"the control period must be the link's {emulator.link_period} s, got "
-                f"{limits['period']!r}", self.source, "controller.limits.period")
+                f"the control period must be the link's {period} s, got {limits['period']!r}",
+                self.source, "controller.limits.period")
         table["limits"] = limits
-        controller = controller_from_table(table, None, self.source)
+        controller = controller_from_table(table, geometry, self.source)
         if not isinstance(controller, QPController):
             raise ConfigurationError(f"a {self.kind} task needs a QP controller",
                                      self.source, "controller.type")
         return controller
 
-    @abc.abstractmethod
-    def scene(self, robot: Emulator) -> Any:
-        """Add the task's environment (object and tool, crank) to ``robot``
-        and return its contact."""
+    # -- the run ------------------------------------------------------------------
 
-    @abc.abstractmethod
-    def run(self, *, out: str | Path | None = None, progress: Progress | None = None,
-            viewer: Any = None, robot: Emulator | None = None) -> TaskResult:
-        """Run the experiment on its emulator; write the log, plots and
-        statistics into ``out`` when given.
+    def run(self, *, robot: Robot | None = None, out: str | Path | None = None,
+            progress: Progress | None = None, viewer: Any = None) -> TaskResult:
+        """Run the experiment; write the log, figures and statistics into
+        ``out`` when given.
 
         Args:
+            robot: the robot to run on (its scene set up as :meth:`scene`
+                describes it); default the emulator of :meth:`make_robot`,
+                closed after the run.
             out: output folder (created).
             progress: called with (fraction, text) as the run goes.
             viewer: a :class:`gauche_pin.viz.Viewer` to draw the run in.
-            robot: the emulator to run on, as :meth:`make_robot` makes it
-                (default a new one), e.g. to subscribe to its truth.
         """
+        owned = robot is None
+        bot = self.make_robot() if robot is None else robot
+        if not isinstance(bot, Robot):
+            raise ConfigurationError(f"robot must be a Robot, got {bot!r}", key="robot")
+        try:
+            self.prepare(bot)
+            return self.execute(bot, out=out, progress=progress, viewer=viewer)
+        finally:
+            if owned:
+                bot.close()
+
+    @abc.abstractmethod
+    def execute(self, robot: Robot, *, out: str | Path | None, progress: Progress | None,
+                viewer: Any) -> TaskResult:
+        """The procedure on a prepared robot (interface only; see :meth:`run`)."""
+
+    def summary(self, result: TaskResult) -> str:
+        """The run's summary for a terminal: the robot, why it stopped, the
+        times, the task's own :meth:`details`, and the files written."""
+        robot = result.log.metadata.get("robot", {})
+        what = robot.get("robot", "robot") if isinstance(robot, dict) else "robot"
+        if isinstance(robot, dict) and "preset" in robot:
+            what = f"{robot['preset']} link, seed {robot.get('seed')}"
+        lines = [f"{self.name}: {self.kind}, {what}",
+                 f"  stopped on: {result.stop}",
+                 f"  ran {result.sim_time:.1f} s of robot time in {result.wall_time:.1f} s of "
+                 f"wall time ({result.real_time_factor:.1f}× real time)",
+                 *self.details(result)]
+        if result.files:
+            folder = result.files[0].parent
+            lines.append(f"  written to {folder}/: " + ", ".join(p.name for p in result.files))
+        return "\n".join(lines)
+
+    def details(self, result: TaskResult) -> list[str]:
+        """The task's own summary lines (its statistics, with the report's
+        figures beside ours where known)."""
+        return []
 
 
 def load_task(path: str | Path) -> Task:
@@ -243,3 +322,4 @@ def load_task(path: str | Path) -> Task:
 def wall_clock() -> float:
     """The wall clock of run timings [s]."""
     return time.perf_counter()
+

@@ -6,8 +6,8 @@ force/position controller (§2.2) presses the object on the tool with F_d
 and slides along it at V_d in the operator's sense of rotation; the first
 contact is searched with an initial velocity guarded by a distance, a lost
 contact is found again by the strategy of Figs 2.13-2.14
-(:class:`~gauche_pin.tasks.recovery.ContactRecovery`), straight parts may
-use a fitted line's normal (:class:`~gauche_pin.tasks.linefit.LineFit`),
+(:class:`~gauche_pin.tasks.hooks.recovery.ContactRecovery`), straight parts may
+use a fitted line's normal (:class:`~gauche_pin.tasks.hooks.linefit.LineFit`),
 and the run stops after a contour length.
 
 The contour is logged as the robot sees it: the tool's point in the
@@ -24,20 +24,18 @@ from typing import Any, Literal
 import numpy as np
 import pinocchio as pin
 
+from .._config import param
 from ..control import HybridForceController
-from ..control.cycle import is_number, is_vector, require
-from ..hardware import Emulator
-from ..simulation import PlanarObjectContact
-from ..simulation.outline import Outline, contactor_coil, flat_spanner, wooden_block
+from ..errors import ConfigurationError
+from ..geometry import Geometry
+from ..hardware.interface import Robot
+from ..simulation.outline import OUTLINES
+from ..simulation.scene import ObjectScene
 from .base import TaskParams
 from .following import FollowingTask, tool_on_object
-from .linefit import LineFit
+from .hooks.linefit import LineFit
 
-__all__ = ["OBJECTS", "REPORT_FIGURES", "ContourParams", "ContourTask"]
-
-OBJECTS = {"contactor_coil": contactor_coil, "wooden_block": wooden_block,
-           "flat_spanner": flat_spanner}
-"""The objects of §2.5.1 by name (their outlines document the dimensions)."""
+__all__ = ["REPORT_FIGURES", "ContourParams", "ContourTask"]
 
 REPORT_FIGURES: dict[str, dict[str, float]] = {
     "contactor_coil": {"band_2.5_7.5": 49.4, "band_4.5_5.5": 12.1, "mean_all": 5.64,
@@ -56,7 +54,8 @@ class ContourParams(TaskParams):
     """The ``[task]`` keys of a contour-following run (SI units).
 
     Attributes:
-        object: ``"contactor_coil"``, ``"wooden_block"`` or ``"flat_spanner"``.
+        object: ``"contactor_coil"``, ``"wooden_block"`` or ``"flat_spanner"``
+            (:data:`~gauche_pin.simulation.outline.OUTLINES`).
         start: (u, v) the tool's start in the object's frame [m], outside
             the outline, e.g. just off a face on the search direction.
         tool_height: the tool's height in the object's frame [m], within
@@ -77,45 +76,30 @@ class ContourParams(TaskParams):
     """
 
     object: Literal["contactor_coil", "wooden_block", "flat_spanner"] = "wooden_block"
-    start: tuple[float, float] = (0.0, -0.0225)
-    tool_height: float = 0.015
-    stop_distance: float = 0.2
-    recovery_angle: float = 0.5
-    recovery_length: float = 0.004
+    start: tuple[float, float] = param((0.0, -0.0225), unit="m")
+    tool_height: float = param(0.015, unit="m")
+    stop_distance: float = param(0.2, unit="m", gt=0.0, le=10.0)
+    recovery_angle: float = param(0.5, unit="rad", gt=0.0, lt=math.pi)
+    recovery_length: float = param(0.004, unit="m", gt=0.0, le=0.05)
     line_fit: bool = False
-    line_fit_tolerance: float = 3e-4
-    line_fit_points: int = 25
-    r_tool: float = 2e-3
-    tool_stiffness: float = 2e4
+    line_fit_tolerance: float = param(3e-4, unit="m", gt=0.0, le=0.01)
+    line_fit_points: int = param(25, ge=3)
+    r_tool: float = param(2e-3, unit="m", gt=0.0, le=0.02)
+    tool_stiffness: float = param(2e4, unit="N/m", ge=1e2, le=1e7)
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        require(self, self.object in OBJECTS, "object", f"must be one of {', '.join(OBJECTS)}")
-        require(self, is_vector(self.start, 2), "start", "must be two finite numbers [m]")
-        for key in ("tool_height", "stop_distance", "recovery_length", "line_fit_tolerance",
-                    "r_tool", "tool_stiffness"):
-            require(self, is_number(getattr(self, key)), key, "must be a finite number")
-        require(self, 0.0 < self.stop_distance <= 10.0, "stop_distance", "must be in (0, 10] m")
-        require(self, 0.0 < self.recovery_angle < math.pi, "recovery_angle",
-                "must be in (0, π) rad")
-        require(self, 0.0 < self.recovery_length <= 0.05, "recovery_length",
-                "must be in (0, 0.05] m")
-        require(self, isinstance(self.line_fit, bool), "line_fit", "must be true or false")
-        require(self, 0.0 < self.line_fit_tolerance <= 0.01, "line_fit_tolerance",
-                "must be in (0, 0.01] m")
-        require(self, isinstance(self.line_fit_points, int) and
-                not isinstance(self.line_fit_points, bool) and self.line_fit_points >= 3,
-                "line_fit_points", "must be an integer ≥ 3")
-        require(self, 0.0 < self.r_tool <= 0.02, "r_tool", "must be in (0, 0.02] m")
-        require(self, 1e2 <= self.tool_stiffness <= 1e7, "tool_stiffness",
-                "must be in [1e2, 1e7] N/m")
-        outline = OBJECTS[self.object]()
-        require(self, outline.z_min <= self.tool_height <= outline.z_max, "tool_height",
-                f"must lie within the object's thickness [{outline.z_min}, {outline.z_max}] m")
+    def check(self) -> None:
+        super().check()
+        outline = OUTLINES[self.object]()
+        if not outline.z_min <= self.tool_height <= outline.z_max:
+            raise ConfigurationError(
+                f"must lie within the object's thickness [{outline.z_min}, {outline.z_max}] m, "
+                f"got {self.tool_height!r}", key="tool_height")
         inside = float(outline.signed_distance(np.array([self.start]))[0][0])
-        require(self, inside > self.r_tool, "start",
+        if not inside > self.r_tool:
+            raise ConfigurationError(
                 f"must be outside the {self.object} by more than the tool's radius "
-                f"{self.r_tool} m (it is {inside:.4g} m from the outline)")
+                f"{self.r_tool} m (it is {inside:.4g} m from the outline), got {self.start!r}",
+                key="start")
 
 
 class ContourTask(FollowingTask):
@@ -124,28 +108,32 @@ class ContourTask(FollowingTask):
     kind = "contour"
     Params = ContourParams
 
-    def scene(self, robot: Emulator) -> PlanarObjectContact:
-        """Put the object and the tool in the emulator: the tool fixed at the
-        start point of the object's frame, the platform at its nominal pose."""
+    def scene(self, geometry: Geometry) -> ObjectScene:
+        """The object on the platform and the tool fixed at the start point of
+        the object's frame, the platform at its nominal pose."""
         p = self.params
-        outline: Outline = OBJECTS[p.object]()
-        tool = robot.geometry.nominal_pose.act(np.array([*p.start, p.tool_height]))
-        contact = PlanarObjectContact(outline, tool, r_tool=p.r_tool, k_n=p.tool_stiffness)
-        robot.add_contact(contact)
-        return contact
+        tool = geometry.nominal_pose.act(np.array([*p.start, p.tool_height]))
+        return ObjectScene(p.object, tuple(tool.tolist()), p.r_tool, p.tool_stiffness)
 
-    def traced_point(self, contact: Any) -> Callable[[pin.SE3], np.ndarray]:
-        return tool_on_object(contact.tool_position)
+    def tool_position(self, robot: Robot) -> np.ndarray:
+        """Where the operator put the tool, base frame [m] (the scene's)."""
+        return np.array(self.scene(robot.geometry).tool_position)
 
-    def configure(self, controller: HybridForceController, contact: Any) -> None:
+    def traced_point(self, robot: Robot) -> Callable[[pin.SE3], np.ndarray]:
+        return tool_on_object(self.tool_position(robot))
+
+    def configure(self, controller: HybridForceController, robot: Robot) -> None:
         """The recovery, and the line fit of §2.5 when asked."""
-        super().configure(controller, contact)
+        super().configure(controller, robot)
         p = self.params
         if p.line_fit:
-            controller.contact_direction = LineFit(contact.tool_position, p.line_fit_tolerance,
-                                                   p.line_fit_points)
+            controller.contact_direction = LineFit(self.tool_position(robot),
+                                                   p.line_fit_tolerance, p.line_fit_points)
 
-    def metadata(self, contact: Any) -> dict[str, Any]:
+    def metadata(self, robot: Robot) -> dict[str, Any]:
         p = self.params
-        return {"object": p.object, "tool_position": contact.tool_position.tolist(),
+        return {"object": p.object, "tool_position": self.tool_position(robot).tolist(),
                 "r_tool": p.r_tool, "tool_height": p.tool_height}
+
+    def report_figures(self) -> dict[str, float]:
+        return REPORT_FIGURES.get(self.params.object, {})

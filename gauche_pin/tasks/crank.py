@@ -9,8 +9,10 @@ first force is made by an initial velocity (pulling the handle off its
 circle), guarded by a distance. The run stops after a path length.
 
 The log's ``u, v`` columns are the handle's world (x, y) from the estimated
-pose; :func:`~gauche_pin.tasks.polygon.fit_circle` on them estimates the
-crank's centre and radius, which the statistics compare with the truth.
+pose; :func:`~gauche_pin.tasks.post.circle.fit_circle` on them estimates the
+crank's centre and radius, which the statistics compare with the scene the
+operator installed; the angle turned is the estimate's too, the handle's
+path unwrapped about the fitted centre.
 """
 
 from __future__ import annotations
@@ -24,10 +26,12 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ..control.cycle import is_number, is_vector, require
-from ..hardware import Emulator
-from ..simulation import Crank
-from .base import TaskParams
+from .._config import param
+from ..errors import ConfigurationError
+from ..geometry import Geometry
+from ..hardware.interface import Robot
+from ..simulation.scene import CrankScene
+from .base import TaskParams, TaskResult
 from .following import FollowingTask
 from .log import RunLog
 
@@ -52,30 +56,19 @@ class CrankParams(TaskParams):
     And those of :class:`~gauche_pin.tasks.base.TaskParams`.
     """
 
-    centre: tuple[float, float] = (0.0, 0.03)
-    friction_torque: float = 0.02
-    stiffness: float = 1e5
-    stop_distance: float = 0.19
-    recovery_angle: float = 0.5
-    recovery_length: float = 0.004
+    centre: tuple[float, float] = param((0.0, 0.03), unit="m")
+    friction_torque: float = param(0.02, unit="N·m", ge=0.0, le=1.0)
+    stiffness: float = param(1e5, unit="N/m", ge=1e3, le=1e7)
+    stop_distance: float = param(0.19, unit="m", gt=0.0, le=2.0)
+    recovery_angle: float = param(0.5, unit="rad", gt=0.0, lt=math.pi)
+    recovery_length: float = param(0.004, unit="m", gt=0.0, le=0.05)
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        require(self, is_vector(self.centre, 2), "centre", "must be two finite numbers [m]")
-        radius = math.hypot(*self.centre)
-        require(self, 0.005 <= radius <= 0.06, "centre",
+    def check(self) -> None:
+        super().check()
+        if not 0.005 <= self.radius <= 0.06:
+            raise ConfigurationError(
                 f"must be 5 to 60 mm from C (the radius; the workspace is ±8 cm), is "
-                f"{radius * 1e3:.1f} mm")
-        require(self, is_number(self.friction_torque, 0.0) and self.friction_torque <= 1.0,
-                "friction_torque", "must be in [0, 1] N·m")
-        require(self, is_number(self.stiffness, 0.0, strict=True) and
-                1e3 <= self.stiffness <= 1e7, "stiffness", "must be in [1e3, 1e7] N/m")
-        require(self, is_number(self.stop_distance, 0.0, strict=True) and
-                self.stop_distance <= 2.0, "stop_distance", "must be in (0, 2] m")
-        require(self, 0.0 < self.recovery_angle < math.pi, "recovery_angle",
-                "must be in (0, π) rad")
-        require(self, 0.0 < self.recovery_length <= 0.05, "recovery_length",
-                "must be in (0, 0.05] m")
+                f"{self.radius * 1e3:.1f} mm: got {self.centre!r}", key="centre")
 
     @property
     def radius(self) -> float:
@@ -90,28 +83,25 @@ class CrankTask(FollowingTask):
     Params = CrankParams
     draw_trace = False  # the handle's world path, not a contour on the platform
 
-    def scene(self, robot: Emulator) -> Crank:
+    def scene(self, geometry: Geometry) -> CrankScene:
         """The crank, its handle at C and its centre ``centre`` away."""
         p = self.params
-        c0 = robot.geometry.nominal_pose.translation
+        c0 = geometry.nominal_pose.translation
         centre = c0 + np.array([p.centre[0], p.centre[1], 0.0])
-        crank = Crank(centre, radius=p.radius, friction_torque=p.friction_torque,
-                      stiffness=p.stiffness)
-        robot.add_contact(crank)
-        return crank
+        return CrankScene(tuple(centre.tolist()), p.radius, p.friction_torque, p.stiffness)
 
-    def traced_point(self, contact: Any) -> Callable[[pin.SE3], np.ndarray]:
+    def traced_point(self, robot: Robot) -> Callable[[pin.SE3], np.ndarray]:
         return _handle_xy
 
-    def metadata(self, contact: Any) -> dict[str, Any]:
-        return {"centre": contact.centre.tolist(), "radius": contact.radius,
-                "turned": contact.angle}
+    def metadata(self, robot: Robot) -> dict[str, Any]:
+        scene = self.scene(robot.geometry)
+        return {"centre": list(scene.centre), "radius": scene.radius}
 
     def statistics(self, log: RunLog) -> dict[str, Any]:
-        """The circle fitted to the handle's path, against the truth, and the
-        force statistics."""
-        from .circle import fit_circle
-        from .stats import contour_stats
+        """The circle fitted to the handle's path, against the installed
+        crank, the angle turned, and the force statistics."""
+        from .post.circle import fit_circle
+        from .post.stats import contour_stats
 
         contact = log["mode"] == 1
         points = log.stack("u", "v")[contact]
@@ -119,20 +109,37 @@ class CrankTask(FollowingTask):
         centre = np.asarray(log.metadata["centre"][:2])
         radius = float(log.metadata["radius"])
         stats = contour_stats(log).as_dict()
+        fitted = np.asarray(circle.center)
         stats.update({
-            "centre_estimate": np.asarray(circle.center).tolist(),
+            "centre_estimate": fitted.tolist(),
             "radius_estimate": float(circle.radius), "fit_rms": float(circle.rms),
-            "centre_error": float(np.linalg.norm(np.asarray(circle.center) - centre)),
+            "centre_error": float(np.linalg.norm(fitted - centre)),
             "radius_error_percent": 100.0 * abs(float(circle.radius) - radius) / radius,
-            "turned": float(log.metadata["turned"])})
+            "turned": turned_angle(points, fitted)})
         return stats
 
     def figures(self, log: RunLog, folder: Path) -> list[Path]:
         """Figs 2.34-2.35."""
-        from .plots import plot_crank
+        from .post.plots import plot_crank
 
         made = plot_crank(log, folder)
         return list(made) if isinstance(made, list | tuple) else [made]
+
+    def details(self, result: TaskResult) -> list[str]:
+        s = result.stats
+        return [*super().details(result),
+                f"  crank centre found within {1e3 * s['centre_error']:.2f} mm, radius within "
+                f"{s['radius_error_percent']:.2f} %, turned {s['turned']:.2f} rad"]
+
+
+def turned_angle(points: Any, centre: Any) -> float:
+    """The angle [rad] a path of (n, 2) points turns about ``centre`` (2,):
+    its polar angle unwrapped, last minus first (positive counter-clockwise)."""
+    P = np.asarray(points, dtype=float) - np.asarray(centre, dtype=float)
+    if len(P) < 2:
+        return 0.0
+    angle = np.unwrap(np.arctan2(P[:, 1], P[:, 0]))
+    return float(angle[-1] - angle[0])
 
 
 def _handle_xy(pose: pin.SE3) -> np.ndarray:

@@ -1,11 +1,17 @@
 """The force-following loop shared by contour following and the crank (§2.5, §2.8).
 
 :class:`FollowingTask` runs a task whose robot follows a surface with the
-hybrid force controller: it builds the emulator and the task's environment,
-sets the lost-contact recovery of Figs 2.13-2.14, runs :func:`follow` until
-the path length, and writes the log, ``stats.json`` and the figures.
-Subclasses say what the environment is, which point is traced, and which
+hybrid force controller: it builds the controller for the robot's link, sets
+the lost-contact recovery of Figs 2.13-2.14, runs :func:`follow` until the
+path length, and writes the log, ``stats.json`` and the figures.
+Subclasses say what the scene is, which point is traced, and which
 statistics and figures the report gives.
+
+Everything here goes through the :class:`~gauche_pin.hardware.Robot`
+interface. When the robot offers ground truth
+(:class:`~gauche_pin.hardware.truth.SupportsTruth`, an emulator), the log
+records the true contact forces beside the robot's estimates; otherwise
+those columns are NaN.
 """
 
 from __future__ import annotations
@@ -21,10 +27,12 @@ import numpy as np
 import pinocchio as pin
 
 from ..control import HybridForceController, Mode, Status
-from ..hardware import Emulator
+from ..errors import ConfigurationError
+from ..hardware.interface import Robot
+from ..hardware.truth import SupportsTruth
 from .base import Progress, Task, TaskResult, wall_clock
+from .hooks.recovery import ContactRecovery
 from .log import CONTOUR_COLUMNS, MODE_CODES, RunLog
-from .recovery import ContactRecovery
 
 __all__ = ["TRACE_STEP", "FollowingTask", "follow", "tool_on_object"]
 
@@ -36,9 +44,9 @@ class FollowingTask(Task):
     """A task run by :func:`follow` (see the module docstring).
 
     Subclasses implement :meth:`scene` and :meth:`traced_point`, and may
-    extend :meth:`configure`, :meth:`metadata`, :meth:`statistics` and
-    :meth:`figures`. Their ``Params`` have ``stop_distance``,
-    ``recovery_angle`` and ``recovery_length``.
+    extend :meth:`configure`, :meth:`metadata`, :meth:`statistics`,
+    :meth:`figures` and :meth:`details`. Their ``Params`` have
+    ``stop_distance``, ``recovery_angle`` and ``recovery_length``.
     """
 
     draw_trace: bool = True
@@ -46,59 +54,59 @@ class FollowingTask(Task):
 
     guide: Any = None
     """An optional contact-direction hook given to the controller (e.g. a
-    :class:`~gauche_pin.tasks.guide.PolygonGuide` for a second pass, §2.6);
-    it takes precedence over the task's own (the line fit)."""
+    :class:`~gauche_pin.tasks.hooks.guide.PolygonGuide` for a second pass,
+    §2.6); it takes precedence over the task's own (the line fit)."""
 
     @abc.abstractmethod
-    def traced_point(self, contact: Any) -> Callable[[pin.SE3], np.ndarray]:
+    def traced_point(self, robot: Robot) -> Callable[[pin.SE3], np.ndarray]:
         """The (u, v) point logged and measured along, from the estimated pose."""
 
-    def configure(self, controller: HybridForceController, contact: Any) -> None:
+    def configure(self, controller: HybridForceController, robot: Robot) -> None:
         """Set the controller's hooks: the recovery of Figs 2.13-2.14."""
         p = self.params
         controller.on_lost_contact = ContactRecovery(
             p.recovery_angle, p.recovery_length, controller.params.speed,
             controller.plane_normal)
 
-    def run(self, *, out: str | Path | None = None, progress: Progress | None = None,
-            viewer: Any = None, robot: Emulator | None = None) -> TaskResult:
-        robot = self.make_robot() if robot is None else robot
-        contact = self.scene(robot)
-        controller = self.make_controller(robot.params)
+    def execute(self, robot: Robot, *, out: str | Path | None = None,
+                progress: Progress | None = None, viewer: Any = None) -> TaskResult:
+        controller = self.make_controller(robot.link_period, robot.order_latency,
+                                          robot.geometry)
         if not isinstance(controller, HybridForceController):
-            raise TypeError(f"a {self.kind} task needs the hybrid force controller")
-        self.configure(controller, contact)
+            raise ConfigurationError(f"a {self.kind} task needs the hybrid force controller",
+                                     self.source, "controller.type")
+        self.configure(controller, robot)
         if self.guide is not None:
             controller.contact_direction = self.guide
         p = self.params
-        start = wall_clock()
-        log, stop = follow(robot, controller, contact, self.traced_point(contact),
-                           p.stop_distance, p.max_time, progress, viewer, self.draw_trace)
-        wall = wall_clock() - start
+        start, t0 = wall_clock(), robot.time
+        log, stop = follow(robot, controller, self.traced_point(robot), p.stop_distance,
+                           p.max_time, progress, viewer, self.draw_trace)
+        wall, duration = wall_clock() - start, robot.time - t0
         c = controller.params
         log.metadata.update({
-            "task": self.kind, "name": self.name, "preset": p.preset, "seed": p.seed,
+            "task": self.kind, "name": self.name, "robot": robot.describe(),
             "force_setpoint": c.force_setpoint, "speed": c.speed,
-            "contact_threshold": c.contact_threshold, "duration": robot.time,
+            "contact_threshold": c.contact_threshold, "duration": duration,
             "wall_time": wall, "stop": stop, "source": self.source,
-            **self.metadata(contact)})
+            **self.metadata(robot)})
         stats = self.statistics(log)
         files = self.write(log, stats, out) if out is not None else ()
-        return TaskResult(log, stats, files, stop, robot.time, wall)
+        return TaskResult(log, stats, files, stop, duration, wall)
 
-    def metadata(self, contact: Any) -> dict[str, Any]:
+    def metadata(self, robot: Robot) -> dict[str, Any]:
         """The task's own metadata of a run (beside the common keys)."""
         return {}
 
     def statistics(self, log: RunLog) -> dict[str, Any]:
         """The report's statistics of the run (§2.5.1)."""
-        from .stats import contour_stats
+        from .post.stats import contour_stats
 
         return contour_stats(log).as_dict()
 
     def figures(self, log: RunLog, folder: Path) -> list[Path]:
         """The report's figures of the run, written into ``folder``."""
-        from .plots import plot_all_contour
+        from .post.plots import plot_all_contour
 
         return list(plot_all_contour(log, folder))
 
@@ -112,6 +120,38 @@ class FollowingTask(Task):
         files.extend(self.figures(log, folder))
         return tuple(files)
 
+    def details(self, result: TaskResult) -> list[str]:
+        """The force statistics of §2.5.1, beside the report's."""
+        s = result.stats
+        if "mean_force_N" not in s:
+            return []
+        report = self.report_figures()
+
+        def beside(key: str, value: float, unit: str) -> str:
+            ref = report.get(key)
+            return f"{value:.2f} {unit}" + (f"  (report: {ref} {unit})" if ref is not None else "")
+
+        lines = [
+            f"  contour length followed: {1e3 * s['contour_length_m']:.1f} mm, "
+            f"{s['n_losses']} contact losses",
+            f"  force, all points: mean {beside('mean_all', s['mean_force_N'], 'N')}, "
+            f"std {s['std_force_N']:.2f} N",
+            "  force, contact points: mean "
+            f"{beside('mean_contact', s['mean_contact_force_N'], 'N')}, "
+            f"std {s['std_contact_force_N']:.2f} N",
+            f"  mean contact force above the set-point: "
+            f"{beside('excess', s['contact_force_excess_percent'], '%')}"]
+        for band in s["bands"]:
+            key = f"band_{band['low_N']:g}_{band['high_N']:g}"
+            lines.append(f"  contour length with the force in {band['low_N']:g}-"
+                         f"{band['high_N']:g} N: {beside(key, band['percent'], '%')}")
+        return lines
+
+    def report_figures(self) -> dict[str, float]:
+        """The report's own statistics of this experiment, by key
+        (``"mean_all"``, ``"band_2.5_7.5"``, ...), to print beside ours."""
+        return {}
+
 
 def tool_on_object(tool_position: Any) -> Callable[[pin.SE3], np.ndarray]:
     """The traced point of contour following: the fixed tool in the object's
@@ -124,22 +164,24 @@ def tool_on_object(tool_position: Any) -> Callable[[pin.SE3], np.ndarray]:
     return point
 
 
-def follow(robot: Emulator, controller: HybridForceController, contact: Any,
+def follow(robot: Robot, controller: HybridForceController,
            traced_point: Callable[[pin.SE3], np.ndarray], stop_distance: float,
            max_time: float, progress: Progress | None = None, viewer: Any = None,
            draw_trace: bool = True) -> tuple[RunLog, str]:
     """Run the control loop until the traced path reaches ``stop_distance``
-    [m], the simulated time ``max_time`` [s], or the search is exhausted.
+    [m], the run lasts ``max_time`` [s] of robot time, or the search is
+    exhausted.
 
     Args:
-        robot: the emulator (its ``contact`` gives the logged truth).
+        robot: any :class:`~gauche_pin.hardware.Robot`; when it offers ground
+            truth, the log's ``true_normal`` and ``true_friction`` are its
+            first contact's, else NaN.
         controller: the hybrid force controller, hooks set.
-        contact: the emulator's contact (ground truth in the log).
         traced_point: the (u, v) point logged and measured along [m], from
             the estimated pose (:func:`tool_on_object` for contours).
         stop_distance: path length to follow [m], from the first contact.
-        max_time: simulated time limit [s].
-        progress: called about once a simulated second.
+        max_time: time limit [s] from the start of the loop.
+        progress: called about once a second of robot time.
         viewer: optional, drawn every cycle (``draw(pose, leg_forces,
             force, point)``, a :class:`gauche_pin.viz.Viewer`).
         draw_trace: whether the traced point is in the platform frame, as
@@ -154,8 +196,11 @@ def follow(robot: Emulator, controller: HybridForceController, contact: Any,
     stop = "time limit"
     period = robot.link_period
     report_every = max(1, round(1.0 / period))
+    knows_truth = isinstance(robot, SupportsTruth) and robot.has_truth
+    true_normal = true_friction = math.nan
     cycles = 0
-    while robot.time < max_time - 1e-9:
+    end = robot.time + max_time - 1e-9
+    while robot.time < end:
         reading = robot.read()
         command = controller.update(reading)
         robot.command_velocity(command.rho_dot)
@@ -165,11 +210,15 @@ def follow(robot: Emulator, controller: HybridForceController, contact: Any,
         uv = traced_point(pose)
         f = d.wrench[:3]
         fu, fv = (R.T @ f)[:2].tolist()
-        info = contact.info
+        if knows_truth:  # logged only, never acted upon
+            contacts = robot.truth().contacts  # type: ignore[attr-defined]
+            if contacts:
+                true_normal, true_friction = (contacts[0].normal_force,
+                                              contacts[0].tangential_force)
         rows.append([
             reading.t, MODE_CODES.get(str(d.mode), 3), 0.0 if command.ok else 1.0,
             *position.tolist(), *pin.log3(R).tolist(), *uv.tolist(), *f.tolist(), fu, fv,
-            math.hypot(fu, fv), info.normal_force, info.tangential_force,
+            math.hypot(fu, fv), true_normal, true_friction,
             *reading.leg_lengths.tolist(), *reading.leg_forces.tolist(),
             *command.rho_dot.tolist(), d.cycle_time])
         if viewer is not None:
@@ -195,7 +244,8 @@ def follow(robot: Emulator, controller: HybridForceController, contact: Any,
         cycles += 1
         if progress is not None and cycles % report_every == 0:
             progress(min(traced / stop_distance, 1.0),
-                     f"{traced * 1e3:6.1f} / {stop_distance * 1e3:.0f} mm, t = {robot.time:.0f} s")
+                     f"{traced * 1e3:6.1f} / {stop_distance * 1e3:.0f} mm, "
+                     f"t = {robot.time:.0f} s")
     if progress is not None:
         progress(min(traced / stop_distance, 1.0), stop)
     return RunLog.from_rows(CONTOUR_COLUMNS, rows), stop

@@ -28,7 +28,7 @@ from __future__ import annotations
 from typing import Any
 
 from .cache import RecordingWindow, SceneCache
-from .colours import ARROW_SCALE, COMPRESSION_THICKNESS, FORCE_RANGE, force_colours
+from .colours import ARROW_SCALE, COMPRESSION_THICKNESS, force_colours
 from .dependencies import MissingOptionalDependencyError
 from .replay import replay
 from .scene import Viewer, ViewerClosedError
@@ -36,7 +36,6 @@ from .scene import Viewer, ViewerClosedError
 __all__ = [
     "ARROW_SCALE",
     "COMPRESSION_THICKNESS",
-    "FORCE_RANGE",
     "MissingOptionalDependencyError",
     "RecordingWindow",
     "SceneCache",

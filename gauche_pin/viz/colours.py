@@ -4,8 +4,9 @@ Leg forces (tension positive, as in :class:`~gauche_pin.hardware.TruthState`
 and the run log's ``f1..f6``):
 
 * **colour** encodes the magnitude |f| over the force sensors' range, 0 to
-  ``force_range`` = 300 N by default (the ±300 N full scale of §2.4.1,
-  ``EmulatorParams.force_full_scale``), on a blue → cyan → green → yellow →
+  ``force_range``, by default the platform's ``geometry.legs.sensor_range``
+  (the ±300 N full scale of §2.4.1 on the main gauche), on a blue → cyan →
+  green → yellow →
   red ramp (stops at 0, ¼, ½, ¾ and 1 of the range, linear in RGB between
   them); beyond the range the colour stays red;
 * **thickness** encodes the sign: a leg in compression (f < 0) is drawn
@@ -30,15 +31,11 @@ from ..errors import ConfigurationError
 __all__ = [
     "ARROW_SCALE",
     "COMPRESSION_THICKNESS",
-    "FORCE_RANGE",
     "RAMP",
     "check_force_range",
     "force_colours",
     "leg_radius_scales",
 ]
-
-FORCE_RANGE = 300.0
-"""|f| [N] drawn in full red: the force sensors' full scale (§2.4.1)."""
 
 COMPRESSION_THICKNESS = 1.8
 """Radius of a leg in compression over that of a leg in tension [-]."""
@@ -66,9 +63,9 @@ def check_force_range(force_range: Any) -> float:
     return value
 
 
-def force_colours(forces: Any, force_range: float = FORCE_RANGE) -> np.ndarray:
+def force_colours(forces: Any, force_range: float) -> np.ndarray:
     """RGB colours (n, 3) in [0, 1] of leg forces ``forces`` (n,) [N] (see the
-    module doc): |f| / ``force_range`` on the blue → red ramp, clipped."""
+    module doc): |f| / ``force_range`` [N] on the blue → red ramp, clipped."""
     f = as_array(forces, "forces", (None,))
     x = np.clip(np.abs(f) / check_force_range(force_range), 0.0, 1.0) * (len(RAMP) - 1)
     k = np.minimum(x.astype(int), len(RAMP) - 2)

@@ -14,7 +14,7 @@ import importlib
 import warnings
 from types import ModuleType
 
-from ..errors import GauchePinError
+from ..errors import MissingOptionalDependencyError
 
 __all__ = [
     "MESHCAT_REQUIREMENT",
@@ -26,23 +26,6 @@ __all__ = [
 MESHCAT_REQUIREMENT = "meshcat>=0.3.2,<0.4"
 """The meshcat versions whose ``Visualizer(window=...)`` and bundled viewer
 page this package relies on."""
-
-
-class MissingOptionalDependencyError(GauchePinError, ImportError):
-    """An optional package that the viewer needs is not installed.
-
-    Attributes:
-        package: the missing package's import name (``"meshcat"``).
-        requirement: what to install (``"meshcat>=0.3.2,<0.4"``).
-    """
-
-    def __init__(self, package: str, requirement: str) -> None:
-        self._init_args = (package, requirement)
-        self.package = package
-        self.requirement = requirement
-        super().__init__(
-            f"the browser viewer needs {package}, which is not installed: "
-            f"pip install '{requirement}'", name=package)
 
 
 def _import(package: str, requirement: str) -> ModuleType:

@@ -30,7 +30,7 @@ from ..errors import ConfigurationError
 from .contour import PointBuffer
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..hardware.emulator import TruthState
+    from ..hardware.truth import TruthState
     from .scene import Viewer
 
 __all__ = ["Follower"]

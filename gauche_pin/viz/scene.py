@@ -24,9 +24,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._checks import as_array, as_scalar, split_pose
-from ..errors import ConfigurationError, GauchePinError
+from ..errors import ConfigurationError, ViewerClosedError
 from .cache import RecordingWindow, SceneCache
-from .colours import ARROW_SCALE, FORCE_RANGE, check_force_range, force_colours, leg_radius_scales
+from .colours import ARROW_SCALE, check_force_range, force_colours, leg_radius_scales
 from .contour import ContourLine, PointBuffer
 from .dependencies import import_meshcat
 from .live import Follower
@@ -62,10 +62,6 @@ _LEG_RADIUS = 0.004  # [m], in tension
 _ARROW_HEAD = 0.01  # [m], at most 40 % of the arrow
 
 
-class ViewerClosedError(GauchePinError, RuntimeError):
-    """A closed :class:`Viewer` was asked to draw."""
-
-
 class Viewer:
     """The platform, legs, tool, object, contour and force, in the browser.
 
@@ -74,7 +70,8 @@ class Viewer:
         open_server: serve the scene on 127.0.0.1 (default), or record it
             headless (False: no server, no browser).
         port: the server's port; 0 (default) lets the OS choose.
-        force_range: leg force [N] drawn in full red (default 300 N).
+        force_range: leg force [N] drawn in full red; default the force
+            sensors' range, ``geometry.legs.sensor_range`` (300 N).
         arrow_scale: contact-force arrow length per force [m/N] (1 cm per N).
 
     Raises:
@@ -83,7 +80,7 @@ class Viewer:
     """
 
     def __init__(self, geometry: Geometry | None = None, *, open_server: bool = True,
-                 port: int = 0, force_range: float = FORCE_RANGE,
+                 port: int = 0, force_range: float | None = None,
                  arrow_scale: float = ARROW_SCALE) -> None:
         from ..geometry import Geometry
 
@@ -94,7 +91,8 @@ class Viewer:
             raise ConfigurationError(f"geometry must be a Geometry, got {geometry!r}",
                                      key="geometry")
         self.geometry = geometry
-        self.force_range = check_force_range(force_range)
+        self.force_range = check_force_range(
+            geometry.legs.sensor_range if force_range is None else force_range)
         self.arrow_scale = as_scalar(arrow_scale, "arrow_scale")
         if not self.arrow_scale > 0.0:
             raise ConfigurationError(f"arrow_scale must be > 0 m/N, got {arrow_scale!r}",
@@ -129,27 +127,31 @@ class Viewer:
             raise
 
     @classmethod
-    def for_task(cls, task: Any, **kwargs: Any) -> Viewer:
-        """A viewer of a task's scene (a :class:`gauche_pin.tasks.Task`): its
-        robot's platform and the contacts its ``scene`` adds (object and tool,
-        or crank), before the run. ``kwargs`` go to the constructor.
+    def for_task(cls, task: Any, geometry: Geometry | None = None, **kwargs: Any) -> Viewer:
+        """A viewer of a task's scene (a :class:`gauche_pin.tasks.Task`): the
+        platform and the environment its :meth:`~gauche_pin.tasks.Task.scene`
+        describes (object and tool, or crank), before the run. ``kwargs`` go
+        to the constructor.
 
         Raises:
-            ConfigurationError: ``task`` has no ``make_robot()`` and ``scene(robot)``.
+            ConfigurationError: ``task`` has no ``scene(geometry)``.
         """
-        if not (callable(getattr(task, "make_robot", None))
-                and callable(getattr(task, "scene", None))):
-            raise ConfigurationError(f"not a task (no make_robot() and scene(robot)): {task!r}",
-                                     key="task")
-        robot = task.make_robot()
-        task.scene(robot)
-        viewer = cls(robot.geometry, **kwargs)
+        if not callable(getattr(task, "scene", None)):
+            raise ConfigurationError(f"not a task (no scene(geometry)): {task!r}", key="task")
+        viewer = cls(geometry, **kwargs)
         try:
-            viewer.show_contacts(robot.contacts)
+            scene = task.scene(viewer.geometry)
+            if scene is not None:
+                viewer.show_scene(scene)
         except BaseException:
             viewer.close()
             raise
         return viewer
+
+    def show_scene(self, scene: Any) -> None:
+        """Draw a :class:`~gauche_pin.simulation.scene.Scene`: its contacts on
+        this viewer's platform (see :meth:`show_contacts`)."""
+        self.show_contacts(scene.contacts(self.geometry))
 
     # -- scene construction ------------------------------------------------------------
 

@@ -16,9 +16,9 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import as_array
-from ..errors import InputShapeError
-from .log import RunLog
+from ..._checks import as_array
+from ...errors import InputShapeError
+from ..log import RunLog
 from .polygon import Polygon, assign_points
 from .stats import contact_mask
 

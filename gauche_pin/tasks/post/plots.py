@@ -19,9 +19,9 @@ from typing import Any
 
 import numpy as np
 
+from ..log import RunLog
 from .circle import Circle
 from .friction import EdgeFriction
-from .log import RunLog
 from .polygon import Polygon
 from .stats import (
     LENGTH_STEP,

@@ -8,9 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import as_array
-from ..errors import GeometryError, InputShapeError
-from ..simulation.contact import frozen
+from ..._checks import as_array, readonly
+from ...errors import GeometryError, InputShapeError
 
 __all__ = ["Circle", "fit_circle"]
 
@@ -57,4 +56,4 @@ def fit_circle(points: Any) -> Circle:
 
     res = least_squares(residual, x0, method="lm", xtol=1e-14, ftol=1e-14)
     c, r = res.x[:2], abs(float(res.x[2]))
-    return Circle(frozen(origin + c), r, math.sqrt(float(np.mean(residual(res.x) ** 2))))
+    return Circle(readonly(origin + c), r, math.sqrt(float(np.mean(residual(res.x) ** 2))))

@@ -28,19 +28,12 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import as_array, as_scalar
-from ..errors import ConfigurationError, GeometryError, InputShapeError
-from .stats import _positive
+from ..._checks import as_array, as_positive, as_scalar, readonly
+from ...errors import ConfigurationError, GeometryError, InputShapeError
 
 __all__ = ["Polygon", "ReferencePath", "assign_points", "fit_polygon", "reference_trajectory"]
 
 _Line = tuple[np.ndarray, np.ndarray]  # (point on the line, unit direction)
-
-
-def _frozen(a: Any) -> np.ndarray:
-    arr = np.array(a)
-    arr.setflags(write=False)
-    return arr
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -128,7 +121,7 @@ def fit_polygon(points: Any, *, closed: bool = True, tolerance: float = 0.5e-3,
     P = as_array(points, "points", (None, 2))
     if len(P) < 3:
         raise InputShapeError("points", P.shape, "(N ≥ 3, 2)")
-    tol = _positive(tolerance, "tolerance")
+    tol = as_positive(tolerance, "tolerance", "m")
     if min_points < 2:
         raise ConfigurationError(f"min_points = {min_points} must be ≥ 2", key="min_points")
     if closed and _max_residual(P) <= tol:
@@ -162,7 +155,7 @@ def fit_polygon(points: Any, *, closed: bool = True, tolerance: float = 0.5e-3,
     m = len(V) - (0 if closed else 1)
     rms = np.array([math.sqrt(float(np.mean(dist[labels == k] ** 2))) if (labels == k).any()
                     else math.nan for k in range(m)])
-    return Polygon(_frozen(V), closed, _frozen(labels), _frozen(rms), tol)
+    return Polygon(readonly(V), closed, readonly(labels, None), readonly(rms), tol)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -199,7 +192,7 @@ def reference_trajectory(polygon: Polygon, offset: float = 0.0,
         ConfigurationError: a non-positive spacing.
         GeometryError: the offset reverses an edge.
     """
-    step = _positive(spacing, "spacing")
+    step = as_positive(spacing, "spacing", "m")
     d = as_scalar(offset, "offset")
     T, N, m = polygon.directions, polygon.normals, polygon.n_edges
     lines = [(a + d * n, t) for a, t, n in zip(polygon.starts, T, N, strict=True)]
@@ -218,7 +211,7 @@ def reference_trajectory(polygon: Polygon, offset: float = 0.0,
     j = np.concatenate([np.arange(c) for c in per_edge])
     P = W[edge] + ((j / count[edge]) * length[edge])[:, None] * T[edge]
     arc = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(P, axis=0).T))))
-    return ReferencePath(*(_frozen(a) for a in (P, T[edge], N[edge], arc, edge)))
+    return ReferencePath(*(readonly(a, None) for a in (P, T[edge], N[edge], arc, edge)))
 
 
 def assign_points(polygon: Polygon, points: Any, max_distance: float | None = None,
@@ -227,8 +220,8 @@ def assign_points(polygon: Polygon, points: Any, max_distance: float | None = No
     [m] (default the polygon's tolerance) from every edge, or within
     ``corner_margin`` [m] of an edge's ends (its corners)."""
     P = as_array(points, "points", (None, 2))
-    limit = polygon.tolerance if max_distance is None else _positive(max_distance,
-                                                                     "max_distance")
+    limit = polygon.tolerance if max_distance is None else as_positive(max_distance,
+                                                                     "max_distance", "m")
     dist, edge = _nearest_edge(P, polygon.vertices, polygon.closed)
     along = np.einsum("ij,ij->i", P - polygon.starts[edge], polygon.directions[edge])
     margin = as_scalar(corner_margin, "corner_margin")

@@ -23,9 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from ..control.hybrid import ContactState
-from ..errors import ConfigurationError
-from .polygon import ReferencePath
+from ...control.hybrid import ContactState
+from ...errors import ConfigurationError
+from ..post.polygon import ReferencePath
 
 __all__ = ["PolygonGuide"]
 

@@ -35,9 +35,9 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import as_array, as_positive, as_scalar
-from ..errors import ConfigurationError, InputShapeError, NonFiniteError
-from .log import RunLog
+from ..._checks import as_array, as_positive, as_scalar
+from ...errors import ConfigurationError, InputShapeError, NonFiniteError
+from ..log import RunLog
 
 __all__ = [
     "BandShare",
@@ -171,7 +171,7 @@ def contour_stats(log: RunLog, setpoint: float | None = None,
     if step is None:
         w = length_weights(points)
     else:
-        w = robust_length_weights(points, _positive(step, "step"))
+        w = robust_length_weights(points, as_positive(step, "step", "m"))
     total = float(w.sum())
     shares = []
     for lo, hi in bands:
@@ -264,7 +264,7 @@ def smooth_along_arc(points: Any, window: float) -> np.ndarray:
         (n, 2) smoothed points [m].
     """
     P = as_array(points, "points", (None, 2))
-    h = 0.5 * _positive(window, "window")
+    h = 0.5 * as_positive(window, "window", "m")
     if len(P) < 3:
         return P.copy()
     ds = np.hypot(*np.diff(P, axis=0).T)
@@ -339,10 +339,6 @@ def _metadata_value(log: RunLog, key: str, value: float | None, *,
         limit = "> 0" if strictly_positive else "≥ 0"
         raise ConfigurationError(f"{key} = {x:g} N must be {limit}", source=source, key=key)
     return x
-
-
-def _positive(value: float, name: str) -> float:
-    return as_positive(value, name, "m")
 
 
 def _json(x: float) -> float | None:

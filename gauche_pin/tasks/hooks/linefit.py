@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from ..control.hybrid import ContactState
-from ..errors import ConfigurationError
+from ...control.hybrid import ContactState
+from ...errors import ConfigurationError
 
 __all__ = ["LineFit"]
 

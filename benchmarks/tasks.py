@@ -20,8 +20,8 @@ from pathlib import Path
 import gauche_pin as gp
 from gauche_pin._config import load_toml
 from gauche_pin.tasks import edge_friction, fit_polygon, load_task
-from gauche_pin.tasks.plots import plot_all_contour
-from gauche_pin.tasks.stats import contact_mask, contour_stats
+from gauche_pin.tasks.post.plots import plot_all_contour
+from gauche_pin.tasks.post.stats import contact_mask, contour_stats
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -28,8 +28,8 @@ from gauche_pin.tasks import (
     load_task,
     reference_trajectory,
 )
-from gauche_pin.tasks.plots import plot_friction, plot_polygon
-from gauche_pin.tasks.stats import contact_mask
+from gauche_pin.tasks.post.plots import plot_friction, plot_polygon
+from gauche_pin.tasks.post.stats import contact_mask
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -158,17 +158,21 @@ def test_loads_match_the_report(geometry: gp.Geometry) -> None:
 
 def test_force_error_is_the_worst_over_all_sign_patterns(geometry: gp.Geometry) -> None:
     """§2.4.3: the bound count·Σ|Jinv_ij| equals the brute-force worst of the
-    64 patterns of ±0.15 N on the six legs."""
+    64 patterns of ± one ADC count on the six legs (the default count is the
+    legs' own, 2·300 N/4096)."""
     signs = np.array(list(itertools.product((-1.0, 1.0), repeat=6)))
+    count = geometry.legs.force_count
+    assert count == pytest.approx(600.0 / 4096)
     for pose in random_poses(4, 5, geometry):
-        W = np.array([gp.wrench_from_leg_forces(geometry, pose, 0.15 * s) for s in signs])
+        W = np.array([gp.wrench_from_leg_forces(geometry, pose, count * s) for s in signs])
         np.testing.assert_allclose(an.force_error(geometry, pose), np.abs(W).max(axis=0),
                                    rtol=1e-12)
 
 
 def test_force_error_ratio_is_about_ten(geometry: gp.Geometry) -> None:
-    """§2.4.3: ΔF_z = 0.890 N, ΔF_x = 0.085 N at nominal: "about ten times"."""
-    e = an.force_error(geometry, geometry.nominal_pose)
+    """§2.4.3: ΔF_z = 0.890 N, ΔF_x = 0.085 N at nominal: "about ten times",
+    with the report's rounded count of 0.15 N."""
+    e = an.force_error(geometry, geometry.nominal_pose, an.REPORT_FORCE_COUNT)
     assert e[2] == pytest.approx(0.890, rel=1e-3)
     assert e[0] == pytest.approx(0.0846, rel=1e-3)
     assert e[2] / e[0] == pytest.approx(10.5, rel=1e-2)
@@ -208,19 +212,22 @@ def test_single_pose_functions_reject_bad_input(geometry: gp.Geometry) -> None:
     with pytest.raises(NonFiniteError):
         an.max_cartesian_velocity(geometry, geometry.nominal_pose, leg_speed=np.inf)
     with pytest.raises(InputShapeError):
-        an.stiffness_of(np.zeros((3, 6)))
+        an.stiffness_of(np.zeros((3, 6)), 8e4)
     with pytest.raises(InputShapeError):
         an.stiffness_modes_of(np.zeros((6, 5)))
     # The stack functions check their input too.
     J = gp.inverse_jacobian(geometry, geometry.nominal_pose)
     Jnan = np.stack([J, J])
     Jnan[1, 2, 3] = np.nan
+    limit = {an.stiffness_of: 8e4, an.compliance_of: 8e4, an.max_cartesian_velocity_of: 0.02,
+             an.max_load_of: 300.0, an.force_error_of: 0.15}
     for f in (an.stiffness_of, an.compliance_of, an.max_cartesian_velocity_of, an.max_load_of,
               an.force_error_of, an.manipulability_of, an.condition_number_of):
+        args = (limit[f],) if f in limit else ()
         with pytest.raises(NonFiniteError):
-            f(Jnan)
+            f(Jnan, *args)
         with pytest.raises(InputShapeError):
-            f("abc")
+            f("abc", *args)
     with pytest.raises(ConfigurationError, match="symmetric"):
         an.stiffness_modes_of(np.triu(np.full((6, 6), 1e3)))
     with pytest.raises(NonFiniteError):
@@ -441,3 +448,33 @@ def test_report_figures_cover_the_reports_atlases(geometry: gp.Geometry) -> None
     m = an.report_figure("5.9").compute(geometry)
     assert m.maximum().coordinates[1] < 0.25
     assert m.maximum().value > 3 * an.manipulability(geometry, geometry.nominal_pose)
+
+
+def test_every_default_limit_is_the_geometrys_own(geometry: gp.Geometry) -> None:
+    """The analysis reads the legs' hardware from the geometry (one home for
+    k, the speed and force limits and the ADC count): a platform with k =
+    5e4 N/m is 5/8 as stiff, and its atlases say so too."""
+    soft = geometry.with_legs(damper_stiffness=5e4, max_speed=0.01, sensor_range=150.0,
+                              force_bits=14)
+    pose = gp.report_pose(2, -3, 50, 10, 5, -5)
+    np.testing.assert_allclose(an.stiffness(soft, pose), 5 / 8 * an.stiffness(geometry, pose),
+                               rtol=1e-14)
+    np.testing.assert_allclose(an.compliance(soft, pose), 8 / 5 * an.compliance(geometry, pose),
+                               rtol=1e-12)
+    np.testing.assert_allclose(an.stiffness_modes(soft, pose).values,
+                               5 / 8 * an.stiffness_modes(geometry, pose).values, rtol=1e-12)
+    np.testing.assert_allclose(an.max_cartesian_velocity(soft, pose),
+                               0.5 * an.max_cartesian_velocity(geometry, pose), rtol=1e-14)
+    np.testing.assert_allclose(an.max_load(soft, pose), 0.5 * an.max_load(geometry, pose),
+                               rtol=1e-14)
+    # 150 N over 14 bits: one count is 2·150/16384 N, an eighth of 2·300/4096.
+    np.testing.assert_allclose(an.force_error(soft, pose), an.force_error(geometry, pose) / 8,
+                               rtol=1e-14)
+    ranges = ((-0.02, 0.02), (-0.02, 0.02))
+    for name, ratio in (("K_xx", 5 / 8), ("v_x", 0.5), ("F_z", 0.5), ("dF_z", 1 / 8)):
+        a = an.atlas(soft, name, ("x", "y"), ranges, n=3).values
+        b = an.atlas(geometry, name, ("x", "y"), ranges, n=3).values
+        np.testing.assert_allclose(a, ratio * b, rtol=1e-12, err_msg=name)
+    # Given explicitly, a limit overrides the geometry's.
+    np.testing.assert_allclose(an.stiffness(soft, pose, k=8e4), an.stiffness(geometry, pose),
+                               rtol=1e-14)

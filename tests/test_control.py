@@ -83,13 +83,12 @@ def face_scenario(preset: str = "ideal", *, k_n: float = 2e4, seed: int = 0, **p
     calibrated (as the calibration task leaves them), and a hybrid force
     controller that searches along −y then follows the face."""
     emu = Emulator.from_preset(preset, seed=seed)
-    emu.set_force_calibration(*emu.true_force_calibration)
+    emu.set_force_calibration(emu.true_force_calibration)
     block = Outline(np.array([(-30.0, -20.0), (30.0, -20.0), (30.0, 20.0), (-30.0, 20.0)]) * 1e-3,
                     0.0, 0.03, 0.3, 0.3)
     contact = PlanarObjectContact(block, [0.0, -0.0225, Z0 + 0.015], k_n=k_n)
     emu.add_contact(contact)
-    limits = {"period": emu.link_period,
-              "latency": 2 * emu.params.link_latency + 4 * emu.params.queue_service_period}
+    limits = {"period": emu.link_period, "latency": emu.order_latency}
     limits.update(params.pop("limits", {}))
     defaults = dict(search_velocity=(0.0, -4e-4, 0.0), search_distance=0.01,
                     friction_estimate=0.3)
@@ -203,7 +202,8 @@ def test_box_bounds_combine_speed_stroke_force_and_orders_in_flight():
     limits = LimitParams(period=0.016)
     builder = LegSpeedQP(G, limits)
     lo, hi = G.stroke
-    T, F, k = 0.016, limits.force_limit, G.damper_stiffness
+    T, F, k = 0.016, builder.limits.force_limit, G.damper_stiffness
+    assert F == pytest.approx(0.95 * G.legs.sensor_range)  # the hardware's, resolved
     rho = np.full(6, 0.5 * (lo + hi))
     lower, upper = builder.box(rho, np.zeros(6))
     np.testing.assert_allclose(upper, 0.02)

@@ -238,8 +238,8 @@ def test_vertical_mode_frequency_matches_the_stiffness() -> None:
 
 
 def test_force_limit_makes_the_jacks_yield() -> None:
-    g = gp.main_gauche()
-    dyn = PlatformDynamics(g, DynamicsParams(max_actuator_force=50.0))
+    g = gp.main_gauche().with_legs(max_force=50.0)  # the jacks' limit is the legs' hardware
+    dyn = PlatformDynamics(g, DynamicsParams())
     # A sudden 240 N push: statically within the six jacks' 300 N, but the
     # dynamic overshoot reaches the limit and the jacks yield.
     push = np.array([0, 0, -240.0, 0, 0, 0])

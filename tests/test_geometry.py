@@ -78,9 +78,9 @@ def test_replace_gives_a_new_validated_platform(geometry: gp.Geometry) -> None:
     [
         ({"base_points": np.zeros((5, 3))}, gp.InputShapeError, r"\(6, 3\)"),
         ({"base_points": np.full((6, 3), np.nan)}, gp.NonFiniteError, "base_points"),
-        ({"stroke": (0.6, 0.35)}, gp.GeometryError, "0 < min < max"),
-        ({"stroke": (0.1, 0.2)}, gp.GeometryError, "outside the stroke"),
-        ({"damper_stiffness": -1.0}, gp.GeometryError, "damper_stiffness"),
+        ({"legs": gp.MAIN_GAUCHE_LEGS.replace(stroke=(0.1, 0.2))}, gp.GeometryError,
+         "outside the stroke"),
+        ({"legs": (0.35, 0.6)}, gp.GeometryError, "LegSpec"),
         ({"family": "hexapod"}, gp.GeometryError, "unknown family"),
         ({"nominal_pose": np.diag([1.0, 1.0, -1.0, 1.0])}, gp.NotARotationError, "SO"),
     ],
@@ -211,9 +211,36 @@ def test_equal_geometries_hash_equal_and_internals_are_read_only(geometry: gp.Ge
         geometry._At[0, 0] = 1.0
 
 
-def test_stroke_must_hold_the_damper_travel(geometry: gp.Geometry) -> None:
-    with pytest.raises(gp.GeometryError, match="damper travel"):
-        dataclasses.replace(geometry, stroke=(0.47, 0.50))
+@pytest.mark.parametrize(("changes", "match"), [
+    ({"stroke": (0.6, 0.35)}, "min < max"),
+    ({"stroke": (0.47, 0.50)}, "damper travel"),
+    ({"damper_stiffness": -1.0}, "damper_stiffness"),
+    ({"max_speed": 0.0}, "max_speed"),
+    ({"stroke": (0.1, 0.2)}, "outside the stroke"),
+])
+def test_with_legs_validates_the_hardware(geometry: gp.Geometry, changes: dict,
+                                          match: str) -> None:
+    with pytest.raises(gp.GeometryError, match=match):
+        geometry.with_legs(**changes)
+
+
+def test_the_legs_hardware_is_one_object_on_the_geometry(geometry: gp.Geometry) -> None:
+    """The limits live once, in geometry.legs; the geometry's own properties
+    read it, and another k makes another (unequal) platform."""
+    legs = geometry.legs
+    assert (legs.max_speed, legs.max_force, legs.sensor_range) == (0.02, 1500.0, 300.0)
+    assert geometry.stroke == legs.stroke and geometry.damper_stiffness == legs.damper_stiffness
+    assert geometry.max_damper_deflection == pytest.approx(1500.0 / 8e4)
+    assert legs.force_count == pytest.approx(600.0 / 4096)
+    assert legs.length_count == pytest.approx(0.25 / 4095)
+    assert legs.velocity_unit == pytest.approx(0.02 / 2047)
+    soft = geometry.with_legs(damper_stiffness=5e4)
+    assert soft.damper_stiffness == 5e4 and soft != geometry
+    assert soft.max_damper_deflection == pytest.approx(1500.0 / 5e4)
+    np.testing.assert_array_equal(soft.base_points, geometry.base_points)
+    units, saturated = legs.velocity_units(np.array([0.0, 1e-5, -0.03, 0.02, 4.9e-6, 5e-6]))
+    assert units.tolist() == [0, 1, -2047, 2047, 1, 1] and saturated.tolist() == [
+        False, False, True, False, False, False]
 
 
 def test_stroke_checks(geometry: gp.Geometry) -> None:

@@ -9,11 +9,19 @@ import numpy as np
 import pytest
 
 import gauche_pin as gp
-from gauche_pin.hardware import Emulator, EmulatorParams, Robot, TruthState, preset
+from gauche_pin.hardware import (
+    Emulator,
+    EmulatorParams,
+    ForceCalibration,
+    Robot,
+    TruthState,
+    preset,
+)
 from gauche_pin.hardware.sensors import ForceSensors, LengthSensors
 from gauche_pin.simulation import Contact
 
 QUIET = dict(glitch_rate=0.0, saturation_rate=0.0, force_noise=0.0)
+LEGS = gp.MAIN_GAUCHE_LEGS
 
 
 def test_presets_and_the_robot_interface() -> None:
@@ -42,18 +50,19 @@ def test_presets_and_the_robot_interface() -> None:
 def test_force_adc_counts_and_quantisation_step() -> None:
     p = preset("shared_memory", force_gain_spread=0.0, force_offset_spread=0.0,
                force_nonlinearity=0.0, **QUIET)
-    assert p.force_count == pytest.approx(600.0 / 4096)  # "about 0.15 N"
-    assert p.force_count_range == (-2048, 2047)
-    sensors = ForceSensors(p, np.random.default_rng(0))
+    count = LEGS.force_count
+    assert count == pytest.approx(600.0 / 4096)  # "about 0.15 N"
+    assert LEGS.force_count_range == (-2048, 2047)
+    sensors = ForceSensors(p, LEGS, np.random.default_rng(0))
     forces = np.linspace(-250.0, 250.0, 6)
     converted, counts, saturated = sensors.read(forces)
-    np.testing.assert_array_equal(counts, np.rint(forces / p.force_count).astype(int))
-    np.testing.assert_allclose(converted, counts * p.force_count)
-    assert np.abs(converted - forces).max() <= p.force_count / 2 + 1e-12
+    np.testing.assert_array_equal(counts, np.rint(forces / count).astype(int))
+    np.testing.assert_allclose(converted, counts * count)
+    assert np.abs(converted - forces).max() <= count / 2 + 1e-12
     assert not saturated.any()
     # Adjacent counts are one quantum apart; round trip counts -> N -> counts.
     c = np.arange(-3, 3)
-    np.testing.assert_allclose(np.diff(sensors.convert(c.astype(float))), p.force_count)
+    np.testing.assert_allclose(np.diff(sensors.convert(c.astype(float))), count)
     np.testing.assert_array_equal(sensors.read(sensors.convert(c.astype(float)))[1], c)
     # Beyond ±300 N the ADC saturates.
     _, counts, saturated = sensors.read(np.array([400.0, -400.0, 0, 0, 0, 0]))
@@ -62,9 +71,9 @@ def test_force_adc_counts_and_quantisation_step() -> None:
 
 def test_force_gains_offsets_and_nonlinearity() -> None:
     p = preset("shared_memory", **QUIET)
-    sensors = ForceSensors(p, np.random.default_rng(1))
+    sensors = ForceSensors(p, LEGS, np.random.default_rng(1))
     a, b = sensors.true_gains, sensors.true_offsets
-    assert np.all(np.abs(a / p.force_count - 1) <= p.force_gain_spread)
+    assert np.all(np.abs(a / LEGS.force_count - 1) <= p.force_gain_spread)
     assert np.all(np.abs(b) <= p.force_offset_spread)
     f = np.array([-200.0, -100.0, -10.0, 10.0, 100.0, 200.0])
     mes, counts = sensors.counts(f)
@@ -73,15 +82,15 @@ def test_force_gains_offsets_and_nonlinearity() -> None:
     assert np.abs(a * mes + b - f).max() > 1e-3  # the non-linearity is there
     # Until calibrated, the robot converts with the nominal gain and no offset.
     converted, _, _ = sensors.read(f)
-    np.testing.assert_allclose(converted, counts * p.force_count)
-    sensors.set_calibration(a, b)
+    np.testing.assert_allclose(converted, counts * LEGS.force_count)
+    sensors.calibration = sensors.true_calibration
     assert np.abs(sensors.read(f)[0] - f).max() <= a.max() / 2 + 0.03 + 1e-12
 
 
 def test_length_adc() -> None:
     g = gp.main_gauche()
     p = preset("serial_link")
-    sensors = LengthSensors(p, g)
+    sensors = LengthSensors(p, g.legs)
     assert sensors.step == pytest.approx(0.25 / 4095)
     rho = np.array([0.35, 0.40, 0.45, 0.50, 0.55, 0.60])
     lengths, counts = sensors.read(rho)
@@ -97,10 +106,11 @@ def test_length_adc() -> None:
 def _glitch_stats(seed: int, n: int = 10_000) -> tuple[float, np.ndarray, np.ndarray]:
     p = preset("shared_memory")  # with its own reading noise (0.3 counts)
     assert p.force_noise > 0.0
-    sensors = ForceSensors(p, np.random.default_rng(seed))
+    sensors = ForceSensors(p, LEGS, np.random.default_rng(seed))
     f = np.array([-60.0, -40.0, -20.0, 20.0, 40.0, 60.0])
-    x = f / p.force_full_scale
-    f_gauge = f + p.force_nonlinearity * p.force_full_scale * 1.5 * np.sqrt(3) * (x**3 - x)
+    fs = LEGS.sensor_range
+    x = f / fs
+    f_gauge = f + p.force_nonlinearity * fs * 1.5 * np.sqrt(3) * (x**3 - x)
     exact = np.rint((f_gauge - sensors.true_offsets) / sensors.true_gains)
     errors = np.zeros((n, 6))
     saturated = np.zeros((n, 6), dtype=bool)
@@ -139,7 +149,7 @@ def test_payload_at_rest_reads_the_weights_leg_forces() -> None:
     g = emu.geometry
     pose = gp.pose_from_coordinates([0.02, -0.03, 0.51, 0.1, -0.05, 0.0])
     emu.set_payload(2.5, [0.01, 0.02, 0.03])
-    emu.reset(pose)
+    emu.restart(pose)
     emu.advance(0.5)
     m = gp.model.MassProperties()
     masses = [(m.platform_mass, np.array(m.platform_com)), (2.5, np.array([0.01, 0.02, 0.03]))]
@@ -148,7 +158,7 @@ def test_payload_at_rest_reads_the_weights_leg_forces() -> None:
     moment = sum(np.cross(pose.rotation @ c, mass * np.array([0, 0, -9.81])) for mass, c in masses)
     expected = gp.leg_forces_from_wrench(g, pose, np.concatenate([weight, moment]))
     reading = emu.read()
-    count = emu.params.force_count
+    count = g.legs.force_count
     assert np.abs(reading.leg_forces - expected).max() <= count / 2 + 0.03 + 1e-9
     truth = emu.truth()
     np.testing.assert_allclose(truth.damper_deflections, truth.leg_forces / g.damper_stiffness,
@@ -273,7 +283,7 @@ def test_lost_orders_are_known_when_sent() -> None:
     one order in five is lost, each one flagged by its CommandStatus, and the
     others execute about 4 × 20 ms late."""
     emu = Emulator.from_preset("shared_memory")
-    res = emu.params.velocity_resolution
+    res = emu.geometry.legs.velocity_unit
     statuses = []
     for k in range(1, 101):  # order k asks k DAC units, so that it can be told apart
         statuses.append(emu.command_velocity(np.full(6, k * res)))
@@ -313,7 +323,8 @@ def test_send_time_fate_matches_the_queue(seed: int) -> None:
 
 def test_velocity_orders_are_integers() -> None:
     emu = Emulator.from_preset("serial_link")
-    res = emu.params.velocity_resolution
+    assert emu.params.quantize_velocity
+    res = emu.geometry.legs.velocity_unit
     assert res == pytest.approx(0.02 / 2047)
     status = emu.command_velocity([1e-5, 2.6e-5, -4e-5, 0.0, 0.0199, 0.3])
     units = status.sent / res
@@ -396,15 +407,14 @@ def test_preset_names_say_when_parameters_were_overridden() -> None:
 def test_bad_input_raises_typed_errors() -> None:
     with pytest.raises(gp.ConfigurationError, match="unknown preset"):
         Emulator.from_preset("usb")
-    with pytest.raises(gp.ConfigurationError, match="max_leg_speed"):
+    # The jacks' speed is the legs' hardware, not an emulator fault.
+    with pytest.raises(gp.ConfigurationError, match="unknown key") as info:
         Emulator.from_preset("ideal", max_leg_speed=0.05)
+    assert info.value.key == "max_leg_speed"
     with pytest.raises(gp.ConfigurationError, match="damper_damping"):
         Emulator.from_preset("ideal", damper_damping=-5.0)
-    import dataclasses
-
     with pytest.raises(gp.GeometryError, match="damper_stiffness"):
-        Emulator.from_preset("ideal", geometry=dataclasses.replace(gp.main_gauche(),
-                                                                  damper_stiffness=-8e4))
+        Emulator.from_preset("ideal", geometry=gp.main_gauche().with_legs(damper_stiffness=-8e4))
     emu = Emulator.from_preset("ideal")
     with pytest.raises(gp.NonFiniteError):
         emu.command_velocity([0, 0, np.nan, 0, 0, 0])
@@ -414,8 +424,10 @@ def test_bad_input_raises_typed_errors() -> None:
         emu.command_velocity([0, 0, 0])
     with pytest.raises(gp.ConfigurationError):
         emu.advance(-1.0)
-    with pytest.raises(gp.ConfigurationError):
-        emu.set_force_calibration(np.zeros(6), np.zeros(6))
+    with pytest.raises(gp.ConfigurationError, match="gains must be > 0"):
+        emu.set_force_calibration(ForceCalibration(np.zeros(6), np.zeros(6)))
+    with pytest.raises(gp.ConfigurationError, match="ForceCalibration"):
+        emu.set_force_calibration((np.ones(6), np.zeros(6)))  # type: ignore[arg-type]
 
 
 def _emulator_case(**kw: object) -> object:
@@ -430,7 +442,7 @@ BAD_INPUT = {
                      ["'x'", "Geometry"]),
     "seed=-1": (lambda: Emulator(preset("ideal"), seed=-1), "seed", ["-1", "≥ 0"]),
     "seed=1.5": (lambda: Emulator(preset("ideal"), seed=1.5), "seed", ["1.5", "integer"]),
-    "reset(seed=-2)": (lambda: _ideal.reset(seed=-2), "seed", ["-2", "≥ 0"]),
+    "restart(seed=-2)": (lambda: _ideal.restart(seed=-2), "seed", ["-2", "≥ 0"]),
     "remove_contact(unknown)": (lambda: _ideal.remove_contact(object()), "contact",
                                 ["object", "contacts"]),
     "advance('1')": (lambda: _ideal.advance("1"), "duration", ["'1'", "number"]),
@@ -443,20 +455,27 @@ BAD_INPUT = {
     "subscribe(every=1.5 ms)": (lambda: _ideal.subscribe(print, every=0.0015), "every",
                                 ["0.0015", "0.001"]),
     "subscribe(every='1')": (lambda: _ideal.subscribe(print, every="1"), "every", ["'1'"]),
-    "max_leg_speed='0.01'": (lambda: EmulatorParams(max_leg_speed="0.01"), "max_leg_speed",
-                             ["'0.01'", "finite number"]),
+    "legs max_speed='0.01'": (lambda: gp.LegSpec(max_speed="0.01"), "max_speed",
+                              ["'0.01'", "number"]),
+    "legs max_speed=-1": (lambda: gp.LegSpec(max_speed=-1.0), "max_speed",
+                          ["-1.0", "> 0 m/s"]),
+    "legs force_bits=30": (lambda: gp.LegSpec(force_bits=30), "force_bits", ["30", "[4, 24]"]),
+    "legs stroke too short": (lambda: gp.LegSpec(stroke=(0.47, 0.5)), "stroke",
+                              ["0.47", "damper travel 0.0375"]),
     "glitch_counts=5": (lambda: EmulatorParams(glitch_counts=5), "glitch_counts",
-                        ["5", "two integers"]),
+                        ["5", "2 integers"]),
     "glitch_counts=(21,)": (lambda: EmulatorParams(glitch_counts=(21,)), "glitch_counts",
-                            ["(21,)", "two integers"]),
-    "glitch_counts=(21, 5000)": (lambda: EmulatorParams(glitch_counts=(21, 5000)),
+                            ["(21,)", "2 integers"]),
+    "glitch_counts=(25, 21)": (lambda: EmulatorParams(glitch_counts=(25, 21)), "glitch_counts",
+                               ["(25, 21)", "min ≤ max"]),
+    "glitch_counts=(21, 5000)": (lambda: Emulator(EmulatorParams(glitch_counts=(21, 5000))),
                                  "glitch_counts", ["5000", "2048"]),
     "preset glitch_counts=5": (lambda: preset("ideal", glitch_counts=5), "glitch_counts",
                                ["5", "2 integers"]),
-    "leg_delays=5": (lambda: EmulatorParams(leg_delays=5), "leg_delays", ["5", "six"]),
+    "leg_delays=5": (lambda: EmulatorParams(leg_delays=5), "leg_delays", ["5", "6 numbers"]),
     "preset leg_delays=5": (lambda: preset("ideal", leg_delays=5), "leg_delays", ["5", "6"]),
-    "leg_delays=(True,)*6": (lambda: EmulatorParams(leg_delays=(True,) * 6), "leg_delays",
-                             ["True", "six"]),
+    "leg_delays=(True,)*6": (lambda: EmulatorParams(leg_delays=(True,) * 6), "leg_delays[0]",
+                             ["True", "number"]),
     "leg_delays 1e4 s": (lambda: EmulatorParams(leg_delays=(0,) * 5 + (1e4,)), "leg_delays",
                          ["10000", "[0, 10] s"]),
     "leg_delays 0.5 ms": (lambda: EmulatorParams(leg_delays=(0,) * 5 + (0.0005,)),
@@ -521,16 +540,16 @@ def test_reset_restarts_the_random_generator() -> None:
 
     emu = Emulator.from_preset("serial_link", seed=9)
     first = run(emu)
-    gains = emu.true_force_calibration
-    emu.reset()
+    gains = emu.true_force_calibration.gains
+    emu.restart()
     assert run(emu) == first
     assert run(Emulator.from_preset("serial_link", seed=9)) == first
-    emu.reset(seed=10)
+    emu.restart(seed=10)
     assert emu.seed == 10
     other = run(emu)
     assert other != first
     assert other == run(Emulator.from_preset("serial_link", seed=10))
-    assert not np.array_equal(emu.true_force_calibration[0], gains[0])
+    assert not np.array_equal(emu.true_force_calibration.gains, gains)
 
 
 # -- contacts seen through the sensors ---------------------------------------------
@@ -570,7 +589,7 @@ def test_pushing_a_frictionless_face_reads_the_contact_force() -> None:
     F = _measured_external_force(emu)
     # The quantisation bound: half a count plus the non-linearity on each leg.
     Jinv = gp.inverse_jacobian(emu.geometry, emu.truth().pose)
-    per_leg = emu.params.force_count / 2 + 1e-4 * 300.0
+    per_leg = emu.geometry.legs.force_count / 2 + 1e-4 * 300.0
     bound = np.abs(Jinv[:, :3]).sum(axis=0) * per_leg + 0.02  # + the FK pose from 61 µm counts
     assert np.all(np.abs(F - info.force) <= bound), (F, info.force, bound)
     # Without friction the force is along the face normal: +y of the

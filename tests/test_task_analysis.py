@@ -20,12 +20,12 @@ from gauche_pin.errors import (
     NonFiniteError,
 )
 from gauche_pin.simulation.outline import contactor_coil, wooden_block
-from gauche_pin.tasks import plots
-from gauche_pin.tasks.circle import fit_circle
-from gauche_pin.tasks.friction import edge_friction
 from gauche_pin.tasks.log import RunLog
-from gauche_pin.tasks.polygon import fit_polygon, reference_trajectory
-from gauche_pin.tasks.stats import contour_stats, filtered_contour, smooth_along_arc
+from gauche_pin.tasks.post import plots
+from gauche_pin.tasks.post.circle import fit_circle
+from gauche_pin.tasks.post.friction import edge_friction
+from gauche_pin.tasks.post.polygon import fit_polygon, reference_trajectory
+from gauche_pin.tasks.post.stats import contour_stats, filtered_contour, smooth_along_arc
 
 MM = 1e-3  # [m]
 NOISE = 20e-6  # [m] point noise of the synthetic traces

@@ -68,7 +68,7 @@ def test_every_task_file_loads_and_runs_a_short_headless_episode(path, tmp_path)
     assert stats["n_points"] == len(result.log)
     again = RunLog.load(tmp_path)
     np.testing.assert_array_equal(again["force"], result.log["force"])
-    assert again.metadata["preset"] == task.params.preset
+    assert again.metadata["robot"]["preset"] == task.params.preset
 
 
 @pytest.mark.parametrize("path", CONTROLLER_FILES, ids=lambda p: p.stem)

@@ -30,7 +30,13 @@ from gauche_pin.errors import (
     NonFiniteError,
     NotARotationError,
 )
-from gauche_pin.simulation import Crank, PlanarObjectContact, contactor_coil, wooden_block
+from gauche_pin.simulation import (
+    Crank,
+    ObjectScene,
+    PlanarObjectContact,
+    contactor_coil,
+    wooden_block,
+)
 from gauche_pin.viz import MissingOptionalDependencyError, Viewer, ViewerClosedError, replay
 from gauche_pin.viz.colours import COMPRESSION_THICKNESS, RAMP, force_colours
 from gauche_pin.viz.contour import CHUNK
@@ -119,9 +125,16 @@ def test_leg_colours_and_thickness_encode_the_force(viewer: Viewer) -> None:
     assert viewer.window.counts["set_property"] == before + 1
     assert colour(1)[:3] == [1.0, 0.0, 0.0]
     # The ramp is monotone from blue to red and symmetric in the sign.
-    c = force_colours(np.linspace(0.0, 300.0, 61))
+    c = force_colours(np.linspace(0.0, 300.0, 61), 300.0)
     assert np.all(np.diff(c[:, 0]) >= 0) and np.all(np.diff(c[:, 2]) <= 0)
-    np.testing.assert_array_equal(force_colours([-120.0]), force_colours([120.0]))
+    np.testing.assert_array_equal(force_colours([-120.0], 300.0), force_colours([120.0], 300.0))
+    # The range is the force sensors' (geometry.legs): a 150 N sensor is red at 150 N.
+    assert viewer.force_range == viewer.geometry.legs.sensor_range == 300.0
+    small = Viewer(viewer.geometry.with_legs(sensor_range=150.0), open_server=False)
+    assert small.force_range == 150.0
+    small.draw(pose, [150.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    assert small.scene.property(f"{LEGS}/leg1", "color")[:3] == [1.0, 0.0, 0.0]
+    small.close()
 
 
 def test_tool_object_and_force_arrow(viewer: Viewer) -> None:
@@ -196,16 +209,10 @@ def test_contour_points_added_one_by_one(viewer: Viewer) -> None:
 
 
 def test_for_task_shows_the_task_scene() -> None:
-    from gauche_pin.hardware import Emulator, preset
 
     class Task:  # what Viewer.for_task uses of gauche_pin.tasks.Task
-        def make_robot(self) -> Emulator:
-            return Emulator(preset("ideal"))
-
-        def scene(self, robot: Emulator) -> PlanarObjectContact:
-            contact = PlanarObjectContact(contactor_coil(), TOOL_AT)
-            robot.add_contact(contact)
-            return contact
+        def scene(self, geometry: gp.Geometry) -> ObjectScene:
+            return ObjectScene("contactor_coil", tuple(TOOL_AT))
 
     with Viewer.for_task(Task(), open_server=False) as viewer:
         assert viewer.outline is not None and viewer.outline.name == "contactor coil"
@@ -377,7 +384,7 @@ def test_replay_draws_every_frame(viewer: Viewer) -> None:
     assert viewer.scene.property(FORCE, "visible") is True
     colours = np.array([viewer.scene.property(f"{LEGS}/leg{i}", "color")[:3] for i in range(1, 7)])
     f = np.array([log[f"f{i}"][-1] for i in range(1, 7)])
-    np.testing.assert_allclose(colours, np.round(force_colours(f) * 255) / 255)
+    np.testing.assert_allclose(colours, np.round(force_colours(f, 300.0) * 255) / 255)
 
 
 def test_replay_in_real_time_keeps_pace_and_ends_on_the_last_row(viewer: Viewer) -> None:
@@ -425,7 +432,7 @@ def test_core_and_emulator_never_import_meshcat() -> None:
         "emu.subscribe(lambda truth: None)\n"
         "emu.advance(0.05)\n"
         "for m in pkgutil.walk_packages(gauche_pin.__path__, 'gauche_pin.'):\n"
-        "    if not m.name.startswith('gauche_pin.viz'):\n"
+        "    if not m.name.startswith('gauche_pin.viz') and not m.name.endswith('__main__'):\n"
         "        importlib.import_module(m.name)\n"
         "print(sorted(m for m in ('meshcat', 'tornado') if m in sys.modules))\n"
         "import gauche_pin.viz\n"

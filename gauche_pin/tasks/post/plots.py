@@ -238,7 +238,10 @@ def _contour_axes(ax: Any, title: str) -> None:
 
 
 def _about(log: RunLog) -> str:
-    what = [str(log.metadata[k]) for k in ("object", "preset") if log.metadata.get(k)]
+    """The object and the robot's link preset (an emulator's) of a run."""
+    robot = log.metadata.get("robot")
+    preset = robot.get("preset") if isinstance(robot, dict) else None
+    what = [str(x) for x in (log.metadata.get("object"), preset) if x]
     return f"\n{', '.join(what)}" if what else ""
 
 

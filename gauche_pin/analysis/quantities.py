@@ -33,6 +33,7 @@ from .._checks import _has_shape, as_array, as_positive
 from ..errors import ConfigurationError
 from ..geometry import Geometry
 from ..kinematics import inverse_jacobian
+from . import subspace
 
 __all__ = [
     "ADC_FORCE_COUNT",
@@ -134,7 +135,12 @@ class StiffnessModes:
     Attributes:
         values: (6,) eigenvalues of K_L, ascending [N/m].
         twists: (6, 6) column j the eigen-twist (v, ω) of C of ``values[j]``
-            in world axes [m, rad], scaled so that |(v, L·ω)| = 1.
+            in world axes [m, rad], scaled so that |(v, L·ω)| = 1. For equal
+            eigenvalues (within 1e-9 of the largest; 35.05 ×2 and 135166 ×2
+            at the nominal pose) the columns are the canonical basis of
+            their eigenspace, and a simple eigenvalue's vector has the
+            canonical sign (:func:`.subspace.eigh`, axes in the order ω_x,
+            ω_y, ω_z, v_x, v_y, v_z of (v, L·ω)), not LAPACK's choice.
         pitches: (6,) pitch of each eigen-twist, ω·v/|ω|² [m/rad] (∞ for a
             pure translation): a "screwing" mode has a finite non-zero pitch.
         length: L [m].
@@ -168,7 +174,7 @@ def stiffness_modes_of(K: Any, length: float = 0.01) -> StiffnessModes:
             f"K must be symmetric: max |K - Kᵀ| = {asym:.3g}, above 1e-9 of max |K|", key="K")
     L = as_positive(length, "length", "m")
     d = np.array([1.0, 1.0, 1.0, 1.0 / L, 1.0 / L, 1.0 / L])
-    w, U = np.linalg.eigh(d[:, None] * Km * d[None, :])
+    w, U = subspace.eigh(d[:, None] * Km * d[None, :], order=subspace.TWIST_ORDER)
     V = d[:, None] * U  # back to (v, ω)
     omega = V[3:]
     wsq = np.einsum("ij,ij->j", omega, omega)

@@ -56,6 +56,9 @@ a singular value σ counts as zero when σ ≤ tol·σ_max. The witness tests
 (is a screw a line, does a quadratic form vanish) compare normalised
 quadratic values, in [0, 1], with √tol. Exact data work with the default
 tol = 1e-9; the report's printed matrices (five digits) need about 1e-4.
+Every basis and sign returned (null twists, reciprocal screws, axes, lines
+met, plane normals) is canonical (:mod:`.subspace`): a function of the
+lines, not of the basis LAPACK happens to pick on a given machine.
 """
 
 from __future__ import annotations
@@ -72,6 +75,7 @@ from ..errors import ConfigurationError, GauchePinError, NonFiniteError
 from ..geometry import Geometry
 from ..kinematics import inverse_jacobian
 from ..kinematics._kernels import pose_matrix_fast
+from . import subspace
 from .quantities import characteristic_length, manipulability_of
 
 __all__ = [
@@ -302,7 +306,8 @@ class LineSetClass:
             other line passes through (4d), the centre of a flat pencil (2);
             None when it does not apply or lies at infinity.
         plane: (4,) (n, d): unit normal n and offset d [m] of the plane
-            n·X = d holding the lines (3d, 4d, 2); None otherwise.
+            n·X = d holding the lines (3d, 4d, 2), n_z > 0 (n_x > 0 for a
+            vertical plane, then n_y); None otherwise.
         lines_met: lines (6,) met by every line of the variety: the line of
             a special complex (5b), the two skew lines (4b), the double
             line (4c), the common line of the two pencils (3a).
@@ -312,7 +317,11 @@ class LineSetClass:
             otherwise.
         reciprocal: (6 − variety_rank, 6) an orthonormal basis (in the
             scaled coordinates) of the screws (s, s₀) reciprocal to the
-            variety, unscaled back to [1, m].
+            variety, unscaled back to [1, m]: the canonical basis of
+            :mod:`.subspace`, whose axes are taken in the order s_x, s_y,
+            s_z, s₀_x, s₀_y, s₀_z (the null twists' order ω, v), so that it
+            does not depend on the SVD's choice. The signs of ``axis`` and
+            ``lines_met`` follow from it.
         singular_values: (min(N, 6),) of the scaled set [p, q/L].
         length: L [m].
         tol: the relative tolerance used.
@@ -344,11 +353,13 @@ def _klein(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.asarray(a[:3].T @ b[3:] + a[3:].T @ b[:3])
 
 
-def _span(S: np.ndarray, tau: float) -> tuple[int, np.ndarray, np.ndarray]:
-    """(rank, row-space basis (6, r), null-space basis (6, 6 − r)) of S."""
-    _, s, Vt = np.linalg.svd(S, full_matrices=True)
-    r = int(np.count_nonzero(s > tau))
-    return r, Vt[:r].T, Vt[r:].T
+def _span(S: np.ndarray, tau: float, tol: float) -> tuple[int, np.ndarray, np.ndarray]:
+    """(rank, row-space basis (6, r), null-space basis (6, 6 − r)) of the
+    scaled lines S, σ ≤ tau counting as zero: the canonical bases of
+    :mod:`.subspace`, the null space (scaled twists (v, L·ω)) in the order
+    ω_x, ω_y, ω_z, v_x, v_y, v_z."""
+    r, rows, null, _ = subspace.svd_subspaces(S, tol, subspace.TWIST_ORDER, zero=tau)
+    return r, rows, null
 
 
 def _unscale(X: np.ndarray, length: float) -> np.ndarray:
@@ -387,10 +398,10 @@ def _common_plane(lines: np.ndarray) -> np.ndarray | None:
     X0 = np.cross(P, lines[:, 3:])  # the point of each line nearest the origin
     # The plane's normal is orthogonal to every direction and every chord.
     M = np.vstack([P, X0[1:] - X0[0]])
-    _, s, Vt = np.linalg.svd(M)
+    # The sign: n_z > 0 (n_x > 0 for a vertical plane, then n_y).
+    n, s = subspace.least_singular_vector(M, (2, 0, 1))
     if s[1] < 1e-6 * max(1.0, s[0]):
         return None  # parallel collinear lines: no unique plane
-    n = Vt[-1]
     return np.concatenate([n, [float(np.mean(X0 @ n))]])
 
 
@@ -423,7 +434,7 @@ def _classify_rank5(N: np.ndarray, L: float, wtol: float) -> dict[str, Any]:
 def _classify_rank4(N: np.ndarray, L: float, wtol: float) -> dict[str, Any]:
     screws = np.vstack([N[3:], N[:3]])  # columns (s, s₀), scaled, orthonormal
     G = _klein(screws, screws)
-    lam, E = np.linalg.eigh(G)  # ascending; |λ| ≤ 1
+    lam, E = subspace.eigh(G, wtol, scale=1.0)  # ascending; |λ| ≤ 1; canonical
     small = np.abs(lam) <= wtol
     if small.all():  # every screw of the pencil is a line: two meeting lines
         a, b = (_as_line(screws @ E[:, k], L) for k in (0, 1))
@@ -444,7 +455,7 @@ def _classify_rank4(N: np.ndarray, L: float, wtol: float) -> dict[str, Any]:
 def _classify_rank3(lines: np.ndarray, U: np.ndarray, L: float, wtol: float
                     ) -> dict[str, Any]:
     G = _klein(U, U)
-    lam, E = np.linalg.eigh(G)
+    lam, E = subspace.eigh(G, wtol, scale=1.0)
     nonzero = np.abs(lam) > wtol
     count = int(np.count_nonzero(nonzero))
     if count == 0:  # a totally isotropic 3-space: a bundle or a planar field
@@ -471,19 +482,19 @@ def _classify_rank2(lines: np.ndarray) -> dict[str, Any]:
     return {"type": "2", "point": centre, "plane": plane}
 
 
-def _variety(S: np.ndarray, tau: float) -> tuple[int, list[int]]:
+def _variety(S: np.ndarray, tau: float, tol: float) -> tuple[int, list[int]]:
     """(rank, indices) of the variety of the smallest dependent family of
     the scaled lines S, closed under the lines in its span; (N, all) when
     the lines are independent."""
     n = len(S)
     if n > MAX_SEARCH_LINES:
-        r, _, _ = _span(S, tau)
+        r, _, _ = _span(S, tau, tol)
         return r, list(range(n))
     best: list[int] | None = None
     best_rank = n
     for k in range(2, n + 1):
         for subset in itertools.combinations(range(n), k):
-            r, B, _ = _span(S[list(subset)], tau)
+            r, B, _ = _span(S[list(subset)], tau, tol)
             if r >= k:
                 continue
             residual = np.linalg.norm(S - (S @ B) @ B.T, axis=1)
@@ -502,11 +513,11 @@ def _classify_lines(lines: np.ndarray, tol: float, L: float, search: bool) -> Li
     wtol = math.sqrt(tol)
     rank = int(np.count_nonzero(sv > tau))
     if search:
-        vrank, idx = _variety(S, tau)
+        vrank, idx = _variety(S, tau, tol)
     else:
         vrank, idx = rank, list(range(len(lines)))
     sub = lines[idx]
-    r, U, N = _span(S[idx], tau)
+    r, U, N = _span(S[idx], tau, tol)
     fields: dict[str, Any]
     if vrank == 6 or (len(lines) >= 6 and rank == 6):
         fields = {"type": "regular"}
@@ -627,8 +638,9 @@ class NullTwist:
 
     Attributes:
         twist: (6,) (v, ω) at C, |(v, ω)| = 1 [m, rad] (any multiple is a
-            null twist too; the sign makes the largest ω component, or v
-            for a translation, positive).
+            null twist too). Its sign and, in a null space of several
+            dimensions, the basis are canonical (:mod:`.subspace`): see
+            :func:`null_twists_of`.
         axis: (3,) unit direction of the screw axis (of v for a pure
             translation).
         pitch: ω·v/|ω|² [m/rad]; ∞ for a pure translation; 0 for a pure
@@ -651,9 +663,6 @@ class NullTwist:
 def _null_twist(t: np.ndarray, centre: np.ndarray, wtol: float) -> NullTwist:
     t = t / float(np.linalg.norm(t))
     v, w = t[:3], t[3:]
-    big = w if float(np.linalg.norm(w)) > wtol * float(np.linalg.norm(v)) else v
-    if big[int(np.argmax(np.abs(big)))] < 0.0:
-        t, v, w = -t, -v, -w
     wn = float(np.linalg.norm(w))
     if wn <= wtol * float(np.linalg.norm(v)):
         axis, pitch, point = v / float(np.linalg.norm(v)), math.inf, centre.copy()
@@ -673,8 +682,18 @@ def null_twists_of(Jinv: Any, *, center: Any = (0.0, 0.0, 0.0), length: float = 
 
     The moment columns are divided by ``length`` [m] before the SVD; a
     singular value below tol·σ_max spans a null twist. With several, they
-    are an orthonormal basis (scaled coordinates) of the null space: any
-    combination is a null twist.
+    are an orthonormal basis, in the scaled coordinates (v, L·ω), of the null
+    space: any combination is a null twist.
+
+    The basis is the canonical one of :func:`.subspace.canonical_basis`, the
+    axes taken in the order ω_x, ω_y, ω_z, v_x, v_y, v_z (scaled
+    coordinates): twist j has a positive component along its axis and none
+    (at most √tol) along the axes before it. It depends on the null space
+    only, not on the SVD's choice: the three rotations about the common
+    point of the 60°-regular SSM (§5.4.1.1) come out about axes parallel to
+    x, y and z, and a single null twist has the sign that makes its first
+    component above √tol in that order positive (ω_z for Fichter's screw
+    about z).
     """
     J = as_array(Jinv, "Jinv", (6, 6))
     c = as_array(center, "center", (3,))
@@ -682,10 +701,10 @@ def null_twists_of(Jinv: Any, *, center: Any = (0.0, 0.0, 0.0), length: float = 
     t = _tolerance(tol)
     Js = J.copy()
     Js[:, 3:] /= L
-    _, s, Vt = np.linalg.svd(Js)
+    N = subspace.null_space(Js, t, subspace.TWIST_ORDER)
     out = []
-    for k in np.flatnonzero(s <= t * s[0]):
-        x = Vt[k].copy()
+    for k in range(N.shape[1]):
+        x = N[:, k].copy()
         x[3:] /= L  # back to (v, ω) [m, rad]
         out.append(_null_twist(x, c, math.sqrt(t)))
     return out

@@ -3,7 +3,9 @@ against the report's tables, closed forms and finite differences."""
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -12,6 +14,7 @@ from conftest import random_coordinates, random_poses
 
 import gauche_pin as gp
 from gauche_pin import analysis as an
+from gauche_pin.analysis.atlas import round_values
 from gauche_pin.analysis.reproduction import _C_NOMINAL_42, _K_NOMINAL_42, _K_PSI50
 from gauche_pin.errors import ConfigurationError, InputShapeError, NonFiniteError
 
@@ -424,6 +427,56 @@ def test_plot_atlas_writes_a_png(geometry: gp.Geometry, tmp_path: object, kind: 
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
     with pytest.raises(ConfigurationError, match="unknown plot kind"):
         an.plot_atlas(a, path, kind="pie")
+
+
+def test_rounded_atlas_values() -> None:
+    """8 significant digits, correctly rounded; noise about zero (below 1e-10
+    of the largest |value|) becomes 0; NaN and ±∞ stay."""
+    v = np.array([[1.234567849, 1.234567851, -3e-20], [np.nan, np.inf, 2.0]])
+    np.testing.assert_array_equal(round_values(v),
+                                  [[1.2345678, 1.2345679, 0.0], [np.nan, np.inf, 2.0]])
+    assert round_values(v, digits=3)[0, 0] == 1.23
+    assert round_values(v, floor=0.0)[0, 2] == -3e-20
+    for bad in ({"digits": 0}, {"digits": 2.0}, {"floor": 1.0}):
+        with pytest.raises(ConfigurationError):
+            round_values(v, **bad)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(("number", "kind", "mirror"), [
+    ("2.9", "heatmap", (slice(None, None, -1), slice(None))),  # F_x(−x, y) = F_x(x, y)
+    ("5.5", "surface", (slice(None, None, -1), slice(None, None, -1))),  # (x, ψ) → (−x, −ψ)
+])
+def test_figures_do_not_depend_on_the_last_bits(geometry: gp.Geometry, tmp_path: Path,
+                                                 monkeypatch: pytest.MonkeyPatch, number: str,
+                                                 kind: str, mirror: tuple[slice, slice]) -> None:
+    """The two figures that changed from machine to machine. Their atlas
+    read in its mirror image is the same field with other last bits (as
+    another CPU or BLAS computes it): drawn, it gives the same PNG bytes, with
+    no metadata. Drawn unrounded, the last bits show: the 110 N label of
+    Fig. 2.9 jumps to the mirror-image branch of its contour (a tie broken
+    by rounding noise), and Fig. 5.5's minimum marker moves between the
+    exact zeros of its singular poses."""
+    a = an.report_figure(number).compute(geometry)
+    big = np.abs(a.values).max()
+    mirrored = a.values[mirror].copy()
+    # On a singular pose the value is pure noise (0 or about 1e-20 cm³):
+    # another machine puts its zeros elsewhere among those poses.
+    noise = np.abs(mirrored) < 1e-12 * big
+    mirrored[noise] = np.roll(mirrored[noise], 1)
+    assert np.abs(mirrored - a.values).max() < 1e-14 * big
+    assert (mirrored != a.values).sum() > 100
+    atlases = (a, dataclasses.replace(a, values=mirrored))
+
+    def draw(tag: str) -> list[bytes]:
+        return [an.plot_atlas(x, tmp_path / f"{tag}{k}.png", kind=kind, dpi=60).read_bytes()
+                for k, x in enumerate(atlases)]
+
+    rounded = draw("rounded")
+    assert rounded[0] == rounded[1]
+    assert b"Software" not in rounded[0] and b"Matplotlib" not in rounded[0]
+    monkeypatch.setattr(an.Atlas, "rounded", lambda self, *args, **kw: self)
+    raw = draw("raw")
+    assert raw[0] != raw[1]
 
 
 def test_report_figures_cover_the_reports_atlases(geometry: gp.Geometry) -> None:

@@ -3,6 +3,7 @@ reproduce commands."""
 
 from __future__ import annotations
 
+import difflib
 import json
 import re
 from pathlib import Path
@@ -71,19 +72,192 @@ def test_a_check_fails_when_ours_is_off() -> None:
     with pytest.raises(gp.ConfigurationError, match="unknown check kind"):
         rp.Check("§x", "y", 1.0, 1.0, "", 0.0, kind="maybe")
     zero = rp.Check("§x", "pitch", 0.0, 1e-12, "cm/rad", 1e-9)
-    assert zero.absolute and zero.ok and "abs. 1.00e-12" in rp.render([zero])
+    assert zero.absolute and zero.ok
+    # Below the noise floor: the value prints as 0, its difference as < 1e-10.
+    assert "| pitch | 0 | 0 | cm/rad | abs. < 1e-10 | abs. 1e-09 |" in rp.render([zero])
+    small = rp.Check("§x", "pitch", 0.0, 2e-10, "cm/rad", 1e-9)
+    assert "| pitch | 0 | 2e-10 | cm/rad | abs. 2.00e-10 | abs. 1e-09 |" in rp.render([small])
+    assert rp.NOISE_FLOOR == 1e-10 and "below 1e-10" in rp.render([small])
+
+
+# -- the committed document, compared structurally and byte for byte ---------------------
+
+# A decimal number (with a point or an exponent) inside a text cell; section
+# numbers such as 5.4.2.1 are not numbers.
+_DECIMAL = re.compile(r"(?<![\d.])[-+]?\d+\.\d+(?:e[-+]?\d+)?(?![.\d])|(?<![\d.])[-+]?\d+e[-+]?\d+")
+_NUMBER_CELL = re.compile(r"^(abs\. )?([-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?)$")
+_TWIST = re.compile(
+    r"a rotation about the axis \(([^)]*)\) through \(([^)]*)\) cm"
+    r"|a screw of pitch (\S+) cm/rad about \(([^)]*)\) through \(([^)]*)\) cm"
+    r"|a translation along \(([^)]*)\)")
+
+
+def _tables(text: str) -> tuple[list[str], dict[tuple[str, str], list[str]]]:
+    """(header, {(section, item): cells}) of the document's tables."""
+    section, header = "", []
+    rows: dict[tuple[str, str], list[str]] = {}
+    for line in text.splitlines():
+        if line.startswith("## "):
+            section = line[3:]
+        elif line.startswith("| ") and not line.startswith("|---"):
+            cells = [c.strip().replace("\\|", "|")
+                     for c in re.split(r"(?<!\\)\|", line)[1:-1]]
+            if cells[0] == "item":
+                header = cells
+                continue
+            key = (section, cells[0])
+            assert key not in rows, f"duplicate row {key}"
+            rows[key] = cells
+    return header, rows
+
+
+def _unit(number: str) -> float:
+    """One unit of the last printed digit of a number."""
+    mantissa, _, exponent = number.lower().partition("e")
+    decimals = len(mantissa.split(".")[1]) if "." in mantissa else 0
+    return 10.0 ** (int(exponent or 0) - decimals)
+
+
+def _same_number(a: str, b: str) -> bool:
+    """Equal to the printed precision: within one unit of the coarser last
+    digit (a value on a rounding boundary may print either way)."""
+    return abs(float(a) - float(b)) <= max(_unit(a), _unit(b)) * (1 + 1e-9)
+
+
+def _twist_rows(text: str) -> np.ndarray:
+    """The twists (v [m/s], ω [rad/s]) about the base origin of the null-twist
+    descriptions in ``text`` (a screw through X of pitch h: ω = a,
+    v = X × a + h·a)."""
+    rows = []
+    for m in _TWIST.finditer(text):
+        if m.group(6) is not None:
+            rows.append([*map(float, m.group(6).split(",")), 0.0, 0.0, 0.0])
+            continue
+        h = 0.0 if m.group(1) is not None else float(m.group(3)) * 1e-2
+        a = np.array([float(x) for x in (m.group(1) or m.group(4)).split(",")])
+        X = np.array([float(x) for x in (m.group(2) or m.group(5)).split(",")]) * 1e-2
+        rows.append([*(np.cross(X, a) + h * a), *a])
+    return np.array(rows).reshape(-1, 6)
+
+
+def _same_span(a: np.ndarray, b: np.ndarray, tol: float = 1e-2) -> bool:
+    """Whether the rows of a and b span the same subspace (the projectors
+    within ``tol``: the descriptions print three digits)."""
+    if a.shape != b.shape:
+        return False
+    if len(a) == 0:
+        return True
+
+    def projector(m: np.ndarray) -> np.ndarray:
+        _, s, vt = np.linalg.svd(m)
+        basis = vt[: int(np.count_nonzero(s > 1e-6 * s[0]))]
+        return basis.T @ basis
+
+    return bool(np.abs(projector(a) - projector(b)).max() <= tol)
+
+
+def _same_text(a: str, b: str) -> bool:
+    """Text equal; null-twist descriptions the same subspace; decimal numbers
+    equal to their printed precision."""
+    if not _same_span(_twist_rows(a), _twist_rows(b)):
+        return False
+    a, b = _TWIST.sub("<twist>", a), _TWIST.sub("<twist>", b)
+    na, nb = _DECIMAL.findall(a), _DECIMAL.findall(b)
+    return (_DECIMAL.sub("<n>", a) == _DECIMAL.sub("<n>", b) and len(na) == len(nb)
+            and all(_same_number(x, y) for x, y in zip(na, nb, strict=True)))
+
+
+def _same_cell(a: str, b: str) -> bool:
+    ma, mb = _NUMBER_CELL.match(a), _NUMBER_CELL.match(b)
+    if ma and mb:
+        return ma.group(1) == mb.group(1) and _same_number(ma.group(2), mb.group(2))
+    return _same_text(a, b)
+
+
+def structural_differences(committed: str, rendered: str) -> list[str]:
+    """What differs between two reproduction documents beyond the last
+    printed digit and the choice of basis of a null space: the text outside
+    the tables, rows missing on either side, and cells that differ."""
+    out = []
+    prose = [[x for x in t.splitlines() if not x.startswith("|")]
+             for t in (committed, rendered)]
+    for line in difflib.unified_diff(*prose, n=0, lineterm=""):
+        if line[:1] in "+-" and line[:3] not in ("+++", "---"):
+            where = "rendered" if line[0] == "+" else "committed"
+            out.append(f"text only in the {where} document: {line[1:]!r}")
+    (head_a, rows_a), (head_b, rows_b) = _tables(committed), _tables(rendered)
+    if head_a != head_b:
+        out.append(f"table header: committed {head_a}, rendered {head_b}")
+    for key in rows_a.keys() - rows_b.keys():
+        out.append(f"{key[0]} | {key[1]}: only in the committed document")
+    for key in rows_b.keys() - rows_a.keys():
+        out.append(f"{key[0]} | {key[1]}: only in the rendered document")
+    if list(rows_a.keys() & rows_b.keys()) and [k for k in rows_a if k in rows_b] != [
+            k for k in rows_b if k in rows_a]:
+        out.append("the rows are in another order")
+    for key in rows_a.keys() & rows_b.keys():
+        for column, a, b in zip(head_a, rows_a[key], rows_b[key], strict=True):
+            if not _same_cell(a, b):
+                out.append(f"{key[0]} | {key[1]} | {column}: committed {a!r}, rendered {b!r}")
+    return sorted(out)
+
+
+def _figures() -> list[tuple[str, str, str]]:
+    return [(f.number, f.caption, f"figures/{f.filename}") for f in REPORT_FIGURES]
 
 
 def test_committed_report_is_up_to_date(items: list[rp.Check]) -> None:
     """docs/reproduction.md is what the code generates (run
-    ``gauche-pin reproduce`` after changing the analysis)."""
-    figures = [(f.number, f.caption, f"figures/{f.filename}") for f in REPORT_FIGURES]
+    ``gauche-pin reproduce`` after changing the analysis): first the same
+    rows, numbers and null spaces, then byte for byte (canonical bases and
+    the noise floor make the text independent of the machine)."""
+    figures = _figures()
     committed = (ROOT / "docs" / "reproduction.md").read_text(encoding="utf-8")
-    assert committed == rp.render(items, figures)
+    rendered = rp.render(items, figures)
+    assert structural_differences(committed, rendered) == []
+    if committed != rendered:  # same numbers and spaces: a printing difference
+        first = next(i for i, (a, b) in enumerate(
+            zip(committed.splitlines(), rendered.splitlines(), strict=False)) if a != b)
+        pytest.fail(f"structurally equal but not byte-identical from line {first + 1}:\n"
+                    f"committed: {committed.splitlines()[first]}\n"
+                    f"rendered:  {rendered.splitlines()[first]}")
+    assert committed == rendered
     for _number, _caption, path in figures:
         assert (ROOT / "docs" / path).is_file(), path
     n = rp.summary(items)["total"]
     assert f"{n} of {n} match" in (ROOT / "README.md").read_text(encoding="utf-8")
+
+
+def test_structural_comparison_sees_numbers_and_subspaces(items: list[rp.Check]) -> None:
+    """The comparison accepts another basis of the same null space and a
+    flip of the last digit, and reports anything else."""
+    text = rp.render(items, _figures())
+    assert structural_differences(text, text) == []
+    ssm = ("a rotation about the axis (1, 0, 0) through (0, 0, 77.3) cm; a rotation about "
+           "the axis (0, 1, 0) through (0, 0, 77.3) cm")
+    assert ssm in text
+    # The basis LAPACK gave before (committed once), the same span: accepted.
+    other = ("a rotation about the axis (0.928, -0.373, 0) through (0, 0, 77.3) cm; a "
+             "rotation about the axis (0.373, 0.928, 0) through (0, 0, 77.3) cm")
+    assert structural_differences(text, text.replace(ssm, other)) == []
+    # Any three axes through the common point span the same rotations; an
+    # axis through another point does not.
+    tilted = other.replace("(0.373, 0.928, 0)", "(0.373, 0.8, 0.47)")
+    assert structural_differences(text, text.replace(ssm, tilted)) == []
+    moved = other.replace("through (0, 0, 77.3)", "through (0, 0, 70)", 1)
+    (diff,) = structural_differences(text, text.replace(ssm, moved))
+    assert "ssm_regular: number of null twists | note" in diff
+    # A number off by more than its last digit, a word changed.
+    row = "| K[x,x] | 51.0841 | 51.0897 |"
+    assert row in text
+    assert structural_differences(text, text.replace(row, "| K[x,x] | 51.0841 | 51.0898 |")
+                                  ) == []
+    (diff,) = structural_differences(text, text.replace(row, "| K[x,x] | 51.0841 | 51.0899 |"))
+    assert "K[x,x] | ours: committed '51.0897', rendered '51.0899'" in diff
+    assert len(structural_differences(text, text.replace("printed J⁻¹", "printed J"))) == 5
+    assert structural_differences(text, text.replace("legs 1, 2, 4, 6", "legs 1, 2, 4, 5"))
+    assert structural_differences(text, text.replace("| K[x,x] |", "| K[x,X] |"))
+    assert structural_differences(text, text.replace("Noise floor", "Noise"))
 
 
 def test_reproduce_command_writes_the_report_and_figures(

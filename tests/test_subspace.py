@@ -1,4 +1,5 @@
-"""Canonical bases of degenerate subspaces (gauche_pin.analysis.subspace).
+"""Canonical bases of degenerate subspaces (gauche_pin.analysis.subspace), and
+the reproduction document's independence of the basis LAPACK picks.
 
 The decompositions are replaced by perturbed ones that are just as valid,
 V·Q for a random orthogonal Q inside each cluster of equal eigenvalues or
@@ -8,7 +9,9 @@ kernel or thread count may return them. Seeded randomness only.
 
 from __future__ import annotations
 
+import difflib
 import pickle
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -18,8 +21,10 @@ from scipy.linalg import expm
 import gauche_pin as gp
 from gauche_pin import families
 from gauche_pin.analysis import quantities as qt
+from gauche_pin.analysis import reproduction as rp
 from gauche_pin.analysis import singularity as sg
 from gauche_pin.analysis import subspace as ss
+from gauche_pin.analysis.plots import REPORT_FIGURES
 from gauche_pin.analysis.report_cases import report_cases
 from gauche_pin.errors import ConfigurationError, GauchePinError, NonFiniteError
 from gauche_pin.kinematics import inverse_jacobian
@@ -259,3 +264,50 @@ def test_stiffness_modes_are_canonical() -> None:
         without_canonical_bases(mp)
         raw = qt.stiffness_modes(g, g.nominal_pose).twists
     assert np.abs(raw[:, :2] - ref[:, :2]).max() > 1e-3
+
+
+# -- the document ----------------------------------------------------------------------------
+
+
+def figure_data() -> list[np.ndarray]:
+    g = gp.main_gauche()
+    return [f.compute(g).rounded().values for f in REPORT_FIGURES]
+
+
+def render() -> str:
+    figures = [(f.number, f.caption, f"figures/{f.filename}") for f in REPORT_FIGURES]
+    return rp.render(rp.checks(), figures)
+
+
+def changed(a: str, b: str) -> list[str]:
+    return [x for x in difflib.unified_diff(a.splitlines(), b.splitlines(), n=0, lineterm="")
+            if x[:1] in "+-" and x[:3] not in ("+++", "---")]
+
+
+def run(monkeypatch: pytest.MonkeyPatch, seed: int, make: Callable[[], Any]) -> tuple[Any, int]:
+    with monkeypatch.context() as mp:
+        p = perturb(mp, seed)
+        return make(), p.mixed
+
+
+def test_the_document_does_not_depend_on_the_decompositions_basis(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    baseline, figures = render(), figure_data()
+    for seed in (SEED, SEED + 1):
+        (text, data), mixed = run(monkeypatch, seed, lambda: (render(), figure_data()))
+        assert mixed >= 10  # degenerate clusters were really mixed
+        assert changed(baseline, text) == []
+        assert text == baseline
+        for a, b in zip(figures, data, strict=True):
+            np.testing.assert_array_equal(a, b)
+    # Without the canonical bases the same perturbations change the text:
+    # the test can fail.
+    raws = []
+    for seed in (SEED, SEED + 1):
+        with monkeypatch.context() as mp:
+            without_canonical_bases(mp)
+            raw, _ = run(mp, seed, render)
+        raws.append(raw)
+        diff = changed(baseline, raw)
+        assert any("ssm_regular: number of null twists" in x for x in diff)
+    assert raws[0] != raws[1]

@@ -48,6 +48,8 @@ from .quantities import (
 
 __all__ = [
     "COORDINATES",
+    "PLOT_DIGITS",
+    "PLOT_FLOOR",
     "QUANTITIES",
     "Atlas",
     "Extremum",
@@ -55,11 +57,18 @@ __all__ = [
     "atlas",
     "grid_axis",
     "quantity",
+    "round_values",
 ]
 
 COORDINATES = ("x", "y", "z", "psi", "theta", "phi")
 """The six pose coordinates an atlas may sweep: position of C [m], z-x-z
 Euler angles [rad]."""
+
+PLOT_DIGITS = 8
+"""Significant digits an atlas keeps for drawing (:meth:`Atlas.rounded`)."""
+PLOT_FLOOR = 1e-10
+"""Below this fraction of an atlas's largest finite |value|, a value is
+rounding noise (about 1e-15 of it here) and is drawn as 0."""
 
 _ANGLE = frozenset(("psi", "theta", "phi"))
 _SYMBOL = {"x": "x", "y": "y", "z": "z", "psi": "ψ", "theta": "θ", "phi": "φ"}
@@ -236,6 +245,17 @@ class Atlas:
         """The values in the report's unit (:attr:`Quantity.report_unit`)."""
         return self.values * self.quantity.report_scale
 
+    def rounded(self, digits: int = PLOT_DIGITS, floor: float = PLOT_FLOOR) -> Atlas:
+        """This atlas with its values rounded (:func:`round_values`): what
+        the figures draw, so that their pixels and extremum markers do not
+        depend on the last bits of the values, which change with the CPU,
+        BLAS kernel or thread count (their noise, about 1e-15 relative, is
+        far below 8 digits, and mirror-image values become exactly equal,
+        so that their ties are decided by the scan order alone)."""
+        values = round_values(self.values, digits, floor)
+        values.setflags(write=False)
+        return dataclasses.replace(self, values=values)
+
     def report_grid(self) -> tuple[np.ndarray, np.ndarray]:
         """The grid in the report's units: cm for positions, degrees for angles."""
         return (_to_report(self.axes[0], self.grid[0]), _to_report(self.axes[1], self.grid[1]))
@@ -267,6 +287,39 @@ class Atlas:
         i, j = divmod(flat, self.values.shape[1])
         return Extremum(float(self.values[i, j]),
                         (float(self.grid[0][i]), float(self.grid[1][j])), (i, j))
+
+
+def round_values(values: Any, digits: int = PLOT_DIGITS, floor: float = PLOT_FLOOR
+                 ) -> np.ndarray:
+    """``values`` rounded to ``digits`` significant digits, and set to 0 where
+    |value| < floor·max|finite values| (rounding noise about a zero, e.g. the
+    manipulability on a singularity). NaN and ±∞ are kept.
+
+    The decimal rounding is Python's correctly rounded ``format``, so the
+    result is the same on every platform for the same input.
+
+    Raises:
+        ConfigurationError: ``digits`` not an integer in 1..17, or ``floor``
+            not in [0, 1).
+    """
+    if isinstance(digits, bool) or not isinstance(digits, (int, np.integer)) \
+            or not 1 <= digits <= 17:
+        raise ConfigurationError(f"digits must be an integer in 1..17, got {digits!r}",
+                                 key="digits")
+    f = float(floor)
+    if not 0.0 <= f < 1.0:
+        raise ConfigurationError(f"floor must be in [0, 1), got {floor!r}", key="floor")
+    v = np.array(values, dtype=float)
+    finite = np.isfinite(v)
+    if not finite.any():
+        return v
+    limit = f * float(np.abs(v[finite]).max())
+    spec = f".{int(digits) - 1}e"
+    flat = v.reshape(-1)
+    for i in np.flatnonzero(finite.reshape(-1)):
+        x = float(flat[i])
+        flat[i] = 0.0 if abs(x) < limit else float(format(x, spec))
+    return flat.reshape(v.shape)
 
 
 def _to_report(axis: str, values: np.ndarray) -> np.ndarray:

@@ -137,12 +137,18 @@ def plot_atlas(a: Atlas, path: str | Path, *, kind: str = "surface",
 
     Both draw in the report's units, mark the minimum (▼) and maximum (▲),
     and grey out the poses beyond the leg strokes (:attr:`Atlas.reachable`).
+
+    The PNG is the same on every machine for the same matplotlib: the values
+    drawn, the extrema and the title are those of :meth:`Atlas.rounded` (8
+    significant digits, noise about zero drawn as 0), not the last bits of
+    the computation, and the file has no metadata (no software version).
     """
     if kind not in KINDS:
         raise ConfigurationError(f"unknown plot kind {kind!r}; known: {', '.join(KINDS)}",
                                  key="kind")
     from matplotlib.figure import Figure
 
+    a = a.rounded()
     g0, g1 = a.report_grid()
     V = a.report_values
     G0, G1 = np.meshgrid(g0, g1, indexing="ij")
@@ -184,5 +190,5 @@ def plot_atlas(a: Atlas, path: str | Path, *, kind: str = "surface",
                  fontsize=9)
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=dpi)
+    fig.savefig(out, dpi=dpi, metadata={"Software": None})
     return out

@@ -13,6 +13,20 @@ the report's atlas figures re-drawn beside it.
 
 All values are shown in the report's units (cm, N, N/cm, N·cm/rad, cm/s,
 rad/s); the library itself computes in SI.
+
+**The same text on every machine.** The document must come out byte for
+byte the same whatever the CPU, BLAS kernel or thread count, which change
+the last bits of every result:
+
+* numbers are printed to a fixed precision, and a number that is zero up to
+  rounding is not printed as its noise: below :data:`NOISE_FLOOR` (1e-10, in
+  the report's units) a value prints as ``0`` and a difference as
+  ``< 1e-10`` (:func:`_fmt`, :func:`_small`);
+* vectors of degenerate subspaces (the three null twists of the 60°-regular
+  SSM, the stiffness's equal eigenvalues) are the canonical bases of
+  :mod:`.subspace`, never LAPACK's choice;
+* the figures are drawn from atlas values rounded by
+  :meth:`.atlas.Atlas.rounded` (see :func:`.plots.plot_atlas`).
 """
 
 from __future__ import annotations
@@ -41,12 +55,19 @@ from .quantities import (
     stiffness_to_report,
 )
 
-__all__ = ["KINDS", "UNREPRODUCIBLE", "Check", "checks", "render", "summary", "write_report"]
+__all__ = ["KINDS", "NOISE_FLOOR", "UNREPRODUCIBLE", "Check", "checks", "render", "summary",
+           "write_report"]
 
 KINDS = ("number", "claim", "statement", "info")
 """The kinds of :class:`Check` (see :attr:`Check.kind`)."""
 
 _NAMES = ("x", "y", "z", "rx", "ry", "rz")
+
+NOISE_FLOOR = 1e-10
+"""A printed value of magnitude below this (in the report's units) is zero
+up to rounding and prints as ``0``; a printed difference below it prints as
+``< 1e-10`` (the largest rounding noise of this analysis, 5e-14 cm/rad on
+a pure rotation's pitch, is far below it)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -370,8 +391,8 @@ def force_error_checks(g: Geometry) -> list[Check]:
         tol = 1e-9 if axis == 0 else 1e-2
         what = "symmetric" if axis == 0 else "nearly symmetric (within 1 %)"
         out.append(Check("§2.4.3", f"{name} {what} in {claim}", None, asym, "", 0.0,
-                         f"largest relative difference with the mirror image: {asym:.2g}",
-                         passed=asym <= tol, report_text="symmetric"))
+                         "largest relative difference with the mirror image: "
+                         f"{_small(asym, '.2g')}", passed=asym <= tol, report_text="symmetric"))
     for name in ("dF_x", "dF_z"):
         V = atlas(g, name, ("x", "y"), grid, n=20).values
         # The largest change along y at any x, relative to the mean.
@@ -386,7 +407,7 @@ def force_error_checks(g: Geometry) -> list[Check]:
 def _describe(t: Any) -> str:
     """A null twist in words, the report's units."""
     def clean(v: float) -> str:
-        return "0" if abs(v) < 1e-9 else f"{v:.3g}"
+        return "0" if abs(v) < NOISE_FLOOR else f"{v:.3g}"
 
     p = ", ".join(clean(v * 1e2) for v in t.point)
     a = ", ".join(clean(v) for v in t.axis)
@@ -415,7 +436,7 @@ def singularity_checks(g: Geometry) -> list[Check]:
             diff = float(np.abs((J[list(case.printed_order)] - case.printed)
                                 * [1, 1, 1, 1e2, 1e2, 1e2]).max())
             out.append(Check(sec, f"{tag}: our J⁻¹ is the printed one", None, diff, "", 0.0,
-                             f"largest difference {diff:.1e} (cm moments), rows in the "
+                             f"largest difference {_small(diff, '.1e')} (cm moments), rows in the "
                              "printed order", passed=diff < 2e-3, report_text="printed J⁻¹"))
         rank = sg.line_rank(J)
         out.append(Check(sec, f"{tag}: rank of the leg lines", float(6 - case.null_twists),
@@ -466,9 +487,9 @@ def singularity_checks(g: Geometry) -> list[Check]:
             ours, theirs = ours / np.linalg.norm(ours), theirs / np.linalg.norm(theirs)
             gap = float(min(np.abs(ours - theirs).max(), np.abs(ours + theirs).max()))
             out.append(Check(sec, f"{tag}: null twist = the printed eigenvector", None, gap,
-                             "", 0.0, f"largest difference {gap:.1e} of 5e-4 (unit vectors, v "
-                             f"in cm; the printed vectors' own zeros reach 2.3e-4); "
-                             f"{_describe(twists[0])}", passed=gap < 5e-4,
+                             "", 0.0, f"largest difference {_small(gap, '.1e')} of 5e-4 "
+                             "(unit vectors, v in cm; the printed vectors' own zeros reach "
+                             f"2.3e-4); {_describe(twists[0])}", passed=gap < 5e-4,
                              report_text="printed"))
     return out
 
@@ -487,11 +508,19 @@ def checks(geometry: Geometry | None = None,
 
 
 def _fmt(x: float | None) -> str:
+    """A value to six significant digits; ``0`` below :data:`NOISE_FLOOR`."""
     if x is None:
         return ""
     if not math.isfinite(x):
         return str(x)
-    return "0" if x == 0.0 else f"{x:.6g}"
+    return "0" if abs(x) < NOISE_FLOOR else f"{x:.6g}"
+
+
+def _small(x: float, spec: str) -> str:
+    """A difference or residue ≥ 0 formatted with ``spec``; ``< 1e-10``
+    below :data:`NOISE_FLOOR` (rounding noise, whose digits vary with the
+    machine)."""
+    return f"< {NOISE_FLOOR:.0e}" if abs(x) < NOISE_FLOOR else format(x, spec)
 
 
 def render(items: Sequence[Check], figures: Sequence[tuple[str, str, str]] = ()) -> str:
@@ -519,6 +548,17 @@ def render(items: Sequence[Check], figures: Sequence[tuple[str, str, str]] = ())
         "report and are not counted. \"abs.\" marks an absolute difference (a report "
         "value of 0).",
         "",
+        f"Noise floor: a value whose magnitude is below {NOISE_FLOOR:.0e} in the report's "
+        f"units is zero up to rounding and prints as 0, and a difference below it as "
+        f"\"< {NOISE_FLOOR:.0e}\", so that the text does not depend on the machine. "
+        "Null twists are shown in the canonical basis of `gauche_pin.analysis.subspace`, "
+        "which depends on the null space only, not on the machine: the projections onto "
+        "it of the axes ω_x, ω_y, ω_z, v_x, v_y, v_z (in that order, coordinates "
+        "(v, L·ω) with L the platform radius), orthonormalised, an axis nearly orthogonal "
+        "to what remains skipped, each twist with a positive component along its own "
+        "axis (a single twist: its first component above √1e-9 in that order is positive). "
+        "Another basis of the same null space would be as right.",
+        "",
     ]
     by_section: dict[str, list[Check]] = {}
     for c in items:
@@ -539,7 +579,7 @@ def render(items: Sequence[Check], figures: Sequence[tuple[str, str, str]] = ())
                 ours = "✓" if c.passed else "✗"
             d = c.rel_diff
             prefix = "abs. " if c.absolute else ""
-            diff = "" if d is None else f"{prefix}{d:.2e}"
+            diff = "" if d is None else f"{prefix}{_small(d, '.2e')}"
             tol = "" if c.report is None else f"{prefix}{c.rtol:.0e}"
             match = "—" if c.kind == "info" else ("yes" if c.ok else "**no**")
             cells = (c.item, report, ours, c.unit, diff, tol, match, c.kind, c.note)

@@ -41,6 +41,7 @@ __all__ = [
     "SingularPoseError",
     "StrokeLimitError",
     "StrokeLimitFKError",
+    "SubspaceError",
     "UnsafeMoveError",
     "ViewerClosedError",
 ]
@@ -271,6 +272,21 @@ class SimulationDivergedError(GauchePinError, FloatingPointError):
         GauchePinError.__init__(
             self, f"simulation diverged at t = {time:.6g} s: {quantity} are not finite "
             f"({value!r}){hint}", time=time, quantity=quantity, value=value, limit=limit)
+
+
+class SubspaceError(GauchePinError, ArithmeticError):
+    """A canonical basis of a subspace could not be completed (NaN data, or
+    a basis not orthonormal enough for its projector).
+
+    Attributes:
+        dimension: the subspace's dimension.
+        found: how many basis vectors were found.
+        tol: the tolerance used.
+    """
+
+    def __init__(self, dimension: int, found: int, tol: float) -> None:
+        GauchePinError.__init__(self, f"canonical basis: found {found} of {dimension} vectors "
+                                f"(tol = {tol:.3g})", dimension=dimension, found=found, tol=tol)
 
 
 class ConvergenceError(GauchePinError, RuntimeError):

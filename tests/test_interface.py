@@ -207,7 +207,7 @@ def test_scenes_are_data_the_emulator_turns_into_contacts() -> None:
         Scene.from_description({"kind": "teapot"})
     with pytest.raises(gp.ConfigurationError) as info:
         ObjectScene(r_tool=-1.0)
-    assert info.value.key == "r_tool" and "> 0 m" in str(info.value)
+    assert info.value.key == "r_tool" and "in (0, 0.02] m, got -1.0" in str(info.value)
     with pytest.raises(gp.ConfigurationError):
         Emulator.from_preset("ideal", scene="wood")  # type: ignore[arg-type]
 
@@ -320,6 +320,7 @@ SAMPLES: dict[str, tuple[Any, ...]] = {
     "LinkTimeoutError": ("read", "tcp://127.0.0.1:1", 2.0),
     "RobotClosedError": ("emulator",),
     "ProtocolError": ("truncated", "12 of 20 bytes"),
+    "SubspaceError": (3, 2, 1e-9),
 }
 
 
@@ -336,15 +337,15 @@ def test_every_error_pickles_with_its_data(cls: type) -> None:
     assert isinstance(error, errors.GauchePinError)
     builtin = [b for b in cls.__mro__ if b.__module__ == "builtins" and b not in
                (Exception, BaseException, object)]
-    assert builtin, f"{cls.__name__} mixes in no builtin exception"
+    assert builtin or cls is errors.GauchePinError, f"{cls.__name__} mixes in no builtin"
     again = pickle.loads(pickle.dumps(error))
     assert type(again) is cls and str(again) == str(error) and again.args == error.args
     for key, value in vars(error).items():
         other = vars(again)[key]
-        if isinstance(value, np.ndarray):
-            np.testing.assert_array_equal(other, value)
+        if isinstance(value, np.ndarray | list | dict):
+            assert repr(other) == repr(value), key
         elif not (isinstance(value, float) and math.isnan(value)):
-            assert other == value or repr(other) == repr(value), key
+            assert other == value, key
 
 
 def test_every_error_class_lives_in_the_catalogue() -> None:

@@ -70,7 +70,7 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import as_array, as_positive, as_scalar
+from .._checks import as_array, as_positive, as_scalar, readonly
 from ..errors import ConfigurationError, NonFiniteError, NotALineError
 from ..geometry import Geometry
 from ..kinematics import inverse_jacobian
@@ -393,11 +393,8 @@ def _pencil(l1: np.ndarray, l2: np.ndarray) -> tuple[np.ndarray | None, np.ndarr
 
 
 def _frozen(a: np.ndarray | None) -> np.ndarray | None:
-    if a is None:
-        return None
-    out = np.array(a, dtype=float)
-    out.setflags(write=False)
-    return out
+    """A read-only float copy, or None."""
+    return None if a is None else readonly(a)
 
 
 def _classify_rank5(N: np.ndarray, L: float, wtol: float) -> dict[str, Any]:

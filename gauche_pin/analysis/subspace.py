@@ -54,7 +54,7 @@ from typing import Any
 import numpy as np
 
 from .._checks import as_array, as_scalar
-from ..errors import ConfigurationError, GauchePinError
+from ..errors import ConfigurationError, SubspaceError
 
 __all__ = [
     "DEFAULT_TOLERANCE",
@@ -76,25 +76,6 @@ for clusters and null spaces; its square root for skipping an axis."""
 TWIST_ORDER: tuple[int, ...] = (3, 4, 5, 0, 1, 2)
 """The priority order of the axes of a twist (v, ω) (or of (v, L·ω)): the
 rotations ω_x, ω_y, ω_z first, then the translations v_x, v_y, v_z."""
-
-
-class SubspaceError(GauchePinError, ArithmeticError):
-    """The canonical basis could not be completed (NaN data, or a basis
-    that is not orthonormal enough for its projector).
-
-    Attributes:
-        dimension: the subspace's dimension.
-        found: how many basis vectors were found.
-        tol: the tolerance used.
-    """
-
-    def __init__(self, dimension: int, found: int, tol: float) -> None:
-        self._init_args = (dimension, found, tol)
-        self.dimension = dimension
-        self.found = found
-        self.tol = tol
-        super().__init__(f"canonical basis: found {found} of {dimension} vectors "
-                         f"(tol = {tol:.3g})")
 
 
 def _svd(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

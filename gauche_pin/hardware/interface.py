@@ -55,6 +55,50 @@ from ..spec import LegSpec
 __all__ = ["CommandStatus", "ForceCalibration", "Reading", "Robot"]
 
 
+def _positive(value: Any, name: str, unit: str) -> float:
+    """A finite float > 0, else ConfigurationError naming ``name``."""
+    x = as_scalar(value, name)
+    if not x > 0.0:
+        raise ConfigurationError(f"must be > 0 {unit}, got {value!r}", key=name)
+    return x
+
+
+class _ForceWatch:
+    """The leg forces watched during :meth:`Robot.reset`: a leg beyond the
+    limit (or saturated) on two successive samples stops the move (a single
+    bad reading is a sensor glitch, §2.4.1; two in a row are a load)."""
+
+    def __init__(self, robot: Robot, limit: float) -> None:
+        self.robot = robot
+        self.limit = limit
+        self.over = np.zeros(6, dtype=bool)
+
+    def check(self, reading: Reading, when: str = "during the move") -> None:
+        over = (np.abs(reading.leg_forces) > self.limit) | reading.force_saturated
+        both = over & self.over
+        self.over = over
+        if both.any():
+            leg = int(np.flatnonzero(both)[0])
+            value = float(reading.leg_forces[leg])
+            self.robot.stop()
+            raise UnsafeMoveError(
+                f"reset refused {when}: leg {leg + 1} carries {value:.4g} N on two successive "
+                f"samples, beyond the move's limit ±{self.limit:.4g} N (or a saturated force "
+                "reading); is the platform loaded or in contact?", "force", value, self.limit)
+
+    def wait(self, duration: float, when: str = "during the move") -> Reading:
+        """Let at least ``duration`` [s] pass, a link period at a time,
+        checking every sample."""
+        robot = self.robot
+        end = robot.time + duration - 1e-9
+        reading = robot.read()
+        while robot.time < end:
+            robot.advance(robot.link_period)
+            reading = robot.read()
+            self.check(reading, when)
+        return reading
+
+
 def _no_leg() -> np.ndarray:
     flags = np.zeros(6, dtype=bool)
     flags.flags.writeable = False
@@ -308,17 +352,30 @@ class Robot(abc.ABC):
         return self.read()
 
     def reset(self, pose: Any = None, *, tolerance: float | None = None,
-              force_limit: float | None = None, timeout: float = 60.0) -> Reading:
-        """Bring the platform to rest at ``pose`` (default the nominal pose)
-        by a move under the robot controller's joint position servo.
+              force_limit: float | None = None, speed: float | None = None,
+              timeout: float = 60.0) -> Reading:
+        """Bring the platform to rest at ``pose`` (default the nominal pose) by
+        a move under the workstation's joint position control.
 
-        The target leg lengths come from inverse kinematics; the move is
+        The target leg lengths come from inverse kinematics. The move is
         refused before it starts if they leave the strokes, or if a leg
         already carries more than ``force_limit`` (the platform is then
-        loaded or in contact, and moving it is not a reset). During the
-        move the legs are watched at every sample: a force beyond the limit
-        stops them. The move ends when every measured length is within
-        ``tolerance`` of its target on two successive samples.
+        loaded or in contact, and moving it is not a reset). The legs then
+        move along a straight line in joint space, every leg at its constant
+        speed so that all arrive together (one order to start, one to stop:
+        a slow link's queue is never flooded), and the move is repeated from
+        the measured lengths until every one is within ``tolerance`` of its
+        target on two successive samples. Each correction takes at least
+        half a second, so that its end is not decided by the link's timing.
+        The leg forces are watched at every sample: beyond the limit the
+        legs stop.
+
+        Why not a proportional joint servo: on the measured lengths, which
+        include the dampers' deflection (§2.3), a proportional loop feeds
+        the platform's lightly damped sway back into the jacks, and above a
+        gain of the order of c·λ/m (c the dampers' damping, λ the share of
+        k a mode sees, m the moving mass) it drives that mode unstable; the
+        straight-line moves excite it only at their ends.
 
         Args:
             pose: the target pose (SE3 or 4×4), default
@@ -327,6 +384,8 @@ class Robot(abc.ABC):
                 potentiometer counts (``2·legs.length_count``).
             force_limit: largest |leg force| accepted [N]; default half the
                 force sensors' range.
+            speed: the largest leg speed of the move [m/s]; default half the
+                jacks' limit (``legs.max_speed / 2``).
             timeout: longest duration of the move [s] (robot time).
 
         Returns:
@@ -334,6 +393,8 @@ class Robot(abc.ABC):
 
         Raises:
             StrokeLimitError: the target is outside a leg's stroke.
+            ConfigurationError: a tolerance, limit, speed or timeout ≤ 0, or
+                a speed beyond the jacks'.
             UnsafeMoveError: a leg force beyond ``force_limit`` before or
                 during the move (``reason="force"``), or the target not
                 reached within ``timeout`` (``reason="timeout"``); the legs
@@ -345,44 +406,42 @@ class Robot(abc.ABC):
         target_pose = g.nominal_pose if pose is None else as_se3(pose)
         rho = g.leg_lengths(target_pose)
         g.check_stroke(rho)  # StrokeLimitError, before anything moves
-        tol = 2.0 * legs.length_count if tolerance is None else as_scalar(tolerance,
-                                                                          "tolerance")
-        fmax = 0.5 * legs.sensor_range if force_limit is None else as_scalar(force_limit,
-                                                                             "force_limit")
-        if not tol > 0.0 or not fmax > 0.0:
-            raise ConfigurationError(f"tolerance and force_limit must be > 0, got {tol!r} m "
-                                     f"and {fmax!r} N", key="tolerance")
-        duration = as_scalar(timeout, "timeout")
-        reading = self.read()
-        self._check_forces(reading, fmax, "before the move")
+        tol = _positive(2.0 * legs.length_count if tolerance is None else tolerance,
+                        "tolerance", "m")
+        fmax = _positive(0.5 * legs.sensor_range if force_limit is None else force_limit,
+                         "force_limit", "N")
+        vmax = _positive(0.5 * legs.max_speed if speed is None else speed, "speed", "m/s")
+        if vmax > legs.max_speed:
+            raise ConfigurationError(f"must not exceed the jacks' {legs.max_speed:g} m/s, got "
+                                     f"{vmax!r}", key="speed")
+        duration = _positive(timeout, "timeout", "s")
+        watch = _ForceWatch(self, fmax)
+        period = self.link_period
+        settle = max(4.0 * period, self.order_latency + 2.0 * period)  # [s] after each stop
         start = self.time
-        status = self.command_position(rho)
-        settled = 0
+        self.stop()
+        watch.check(self.read(), "before the move")
+        reading = watch.wait(settle, "before the move")
+        close = 0
         while True:
-            if status.dropped:  # the controller's queue was full: order again
-                status = self.command_position(rho)
-            self.advance(self.link_period)
-            reading = self.read()
-            self._check_forces(reading, fmax, "during the move")
-            settled = settled + 1 if np.abs(reading.leg_lengths - rho).max() <= tol else 0
-            if settled >= 2:
+            error = rho - reading.leg_lengths
+            worst = float(np.abs(error).max())
+            close = close + 1 if worst <= tol else 0
+            if close >= 2:
                 return reading
             if self.time - start > duration:
                 self.stop()
-                error = float(np.abs(reading.leg_lengths - rho).max())
                 raise UnsafeMoveError(
-                    f"reset: the legs are still {error:.3g} m from the target after "
-                    f"{duration:g} s (tolerance {tol:.3g} m); stopped", "timeout", error, tol)
-
-    def _check_forces(self, reading: Reading, limit: float, when: str) -> None:
-        worst = int(np.argmax(np.abs(reading.leg_forces)))
-        value = float(reading.leg_forces[worst])
-        if abs(value) > limit or bool(reading.force_saturated.any()):
+                    f"reset: the legs are still {worst:.3g} m from the target after "
+                    f"{duration:g} s (tolerance {tol:.3g} m); stopped", "timeout", worst, tol)
+            if close:  # once within tolerance: one more sample to confirm
+                reading = watch.wait(period)
+                continue
+            move = max(worst / vmax, 0.5)  # [s] the straight line's duration
+            self.command_velocity(error / move)
+            watch.wait(move)
             self.stop()
-            raise UnsafeMoveError(
-                f"reset refused {when}: leg {worst + 1} carries {value:.4g} N, beyond the "
-                f"move's limit ±{limit:.4g} N (or a saturated force reading); is the platform "
-                "loaded or in contact?", "force", value, limit)
+            reading = watch.wait(settle)
 
     # -- life cycle ---------------------------------------------------------------
 

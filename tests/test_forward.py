@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from conftest import pose_error, random_poses
-from hypothesis import given, settings
+from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
 import gauche_pin as gp
@@ -149,16 +149,93 @@ def test_unassemblable_lengths_raise_infeasible(geometry: gp.Geometry) -> None:
     assert [a.method for a in res.attempts] == ["kinematic_matrix", "least_squares"]
 
 
-@settings(max_examples=60, deadline=None)
-@given(st.lists(st.floats(-0.02, 0.02), min_size=6, max_size=6))
-def test_never_returns_a_pose_with_other_lengths(delta: list[float]) -> None:
-    geometry = gp.main_gauche()
+# -- properties over generated cases (Hypothesis, derandomized: the same cases every run) --
+
+_FK_REASONS = {"diverged", "max_iterations", "singular", "local_minimum", "assembly_mode"}
+"""Why a solve of lengths within the stroke may stop (FKAttempt.reason)."""
+
+_MAIN_GAUCHE = gp.main_gauche()
+_Z0 = float(_MAIN_GAUCHE.nominal_pose.translation[2])
+_ANGLE = float(np.radians(15.0))
+
+
+def _cannot_close(geometry: gp.Geometry, rho: np.ndarray) -> bool:
+    """Whether two legs i, j cannot close their quadrilateral A_i B_i B_j A_j:
+    one side longer than the three others (so no pose has these lengths)."""
+    A, B = geometry.base_points, geometry.platform_points
+    for i in range(6):
+        for j in range(i + 1, 6):
+            sides = [rho[i], rho[j], float(np.linalg.norm(A[i] - A[j])),
+                     float(np.linalg.norm(B[i] - B[j]))]
+            if 2.0 * max(sides) > sum(sides):
+                return True
+    return False
+
+
+@settings(derandomize=True, database=None, deadline=None, max_examples=100)
+@given(st.floats(-0.08, 0.08), st.floats(-0.08, 0.08), st.floats(_Z0 - 0.03, _Z0 + 0.03),
+       st.floats(-_ANGLE, _ANGLE), st.floats(-_ANGLE, _ANGLE), st.floats(-_ANGLE, _ANGLE))
+def test_lengths_of_a_workspace_pose_give_back_that_pose(x: float, y: float, z: float,
+                                                         psi: float, theta: float,
+                                                         phi: float) -> None:
+    """Over the report's workspace (x, y within ±8 cm, z within ±3 cm of
+    nominal, each Euler angle within ±15°) the lengths of a pose have that
+    pose as their solution from the nominal guess: FK must converge to it,
+    never raise."""
+    geometry = _MAIN_GAUCHE
+    pose = gp.pose_from_coordinates([x, y, z, psi, theta, phi])
+    rho = gp.inverse_kinematics(geometry, pose)
+    res = gp.forward_kinematics(geometry, rho)
+    assert res.converged and res.reason == "converged"
+    dp, dr = pose_error(res.pose, pose)
+    assert dp < 1e-9 and dr < 1e-9, (dp, dr)  # [m], [rad]
+    assert res.residual <= 1e-11
+    assert np.abs(gp.inverse_kinematics(geometry, res.pose) - rho).max() <= 1e-11
+
+
+@settings(derandomize=True, database=None, deadline=None, max_examples=150)
+@given(st.lists(st.floats(-0.15, 0.15), min_size=6, max_size=6))
+def test_any_lengths_give_their_pose_or_a_typed_error_that_says_why(delta: list[float]) -> None:
+    """Arbitrary lengths, nominal ±15 cm: beyond the 35-60 cm stroke, not
+    assemblable, or assemblable. A returned pose has exactly these lengths;
+    a failure is one of the documented errors for its documented reason,
+    checked here independently of the solver."""
+    geometry = _MAIN_GAUCHE
     rho = geometry.nominal_leg_lengths + np.asarray(delta)
+    lo, hi = geometry.stroke
+    outside = np.flatnonzero((rho < lo) | (rho > hi))
     try:
         res = gp.forward_kinematics(geometry, rho)
-    except gp.ForwardKinematicsError as err:
-        assert err.result is None or not err.result.converged
+    except StrokeLimitFKError as err:
+        event("out of stroke")
+        assert len(outside) > 0, "a length within the stroke was refused"
+        assert (err.leg, err.value, err.limits) == (outside[0] + 1, rho[outside[0]], (lo, hi))
+        assert err.reason == "out_of_stroke" and err.result is None
         return
+    except gp.InfeasibleLegLengthsError as err:
+        event("infeasible")
+        assert len(outside) == 0
+        assert err.reason == "infeasible"
+        assert _cannot_close(geometry, rho), "called infeasible without a proof"
+        assert err.result is not None and not err.result.converged
+        return
+    except gp.ForwardKinematicsError as err:
+        event(f"no convergence: {err.reason}")
+        assert type(err) is gp.ForwardKinematicsError
+        assert len(outside) == 0
+        assert err.reason in _FK_REASONS, err.reason
+        res = err.result
+        assert res is not None and not res.converged and res.reason == err.reason
+        assert res.attempts and not any(a.converged for a in res.attempts)
+        assert all(a.reason in _FK_REASONS for a in res.attempts)
+        # The residual it reports is the true one of the pose it gives up on.
+        true = np.abs(gp.inverse_kinematics(geometry, res.pose) - rho).max()
+        assert res.residual == pytest.approx(true, rel=1e-9)
+        assert true > 1e-11
+        return
+    event("converged")
+    assert len(outside) == 0
+    assert res.converged and res.residual <= 1e-11
     assert np.abs(gp.inverse_kinematics(geometry, res.pose) - rho).max() <= 1e-11
 
 

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import tomllib
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -9,6 +13,10 @@ import pytest
 import gauche_pin as gp
 from gauche_pin.errors import SimulationDivergedError
 from gauche_pin.simulation import DynamicsParams, PlatformDynamics
+
+ROOT = Path(__file__).resolve().parents[1]
+URDF = ROOT / "urdf" / "main_gauche.urdf"
+LOOPS = ROOT / "urdf" / "main_gauche.loops.toml"
 
 
 @pytest.fixture()
@@ -44,16 +52,153 @@ def test_moving_mass(dyn: PlatformDynamics) -> None:
     assert dyn.moving_mass == pytest.approx(m.platform_mass + 6 * m.tip_mass + 1.5)
 
 
-def test_platform_acceleration_equals_an_exact_kkt_solve(dyn: PlatformDynamics) -> None:
+# -- the inertias, from the committed URDF (read here with xml.etree, not gauche_pin) --
+
+
+def _floats(text: str) -> np.ndarray:
+    return np.array([float(x) for x in text.split()])
+
+
+def _urdf_inertials() -> dict[str, tuple[float, np.ndarray, np.ndarray]]:
+    """Every link's <inertial> of the committed URDF: (mass [kg], centre of
+    mass in the link frame [m], 3×3 inertia about it [kg·m²])."""
+    out = {}
+    for link in ET.parse(URDF).getroot().iter("link"):
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        origin = inertial.find("origin")
+        assert np.all(_floats(origin.get("rpy")) == 0.0)  # principal axes along the link's
+        i = {k: float(v) for k, v in inertial.find("inertia").attrib.items()}
+        inertia = np.array([[i["ixx"], i["ixy"], i["ixz"]], [i["ixy"], i["iyy"], i["iyz"]],
+                            [i["ixz"], i["iyz"], i["izz"]]])
+        out[link.get("name")] = (float(inertial.find("mass").get("value")),
+                                 _floats(origin.get("xyz")), inertia)
+    return out
+
+
+def _urdf_joint_origins() -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """(xyz [m], rpy [rad]) of every joint's <origin> in the committed URDF."""
+    return {j.get("name"): (_floats(j.find("origin").get("xyz")),
+                            _floats(j.find("origin").get("rpy")))
+            for j in ET.parse(URDF).getroot().iter("joint")}
+
+
+def _about_origin(mass: float, com: np.ndarray, inertia: np.ndarray) -> np.ndarray:
+    """Rotational inertia about the frame origin (parallel-axis theorem) [kg·m²]."""
+    return inertia + mass * (float(com @ com) * np.eye(3) - np.outer(com, com))
+
+
+def _simplified_inertias() -> dict[str, object]:
+    """What the URDF's inertias become under the documented simplification of
+    :mod:`gauche_pin.simulation.dynamics`: the platform link as it is; each
+    leg weightless but keeping the rotational inertia about A_i (the origin
+    of its cylinder's frame) of the jack body and of the rod at the nominal
+    leg length (the rod's frame at ρ_nominal along the leg axis); each tip
+    (damper and spherical joint) a point of its mass at B_i, its frame's
+    origin. Also the nominal leg lengths, the tips' URDF rotational inertia
+    (dropped) and the moving mass and its centre of mass (platform and tips)."""
+    links, joints = _urdf_inertials(), _urdf_joint_origins()
+    robot = tomllib.loads(LOOPS.read_text())["robot"]
+    p0, R0 = np.array(robot["nominal_position"]), np.array(robot["nominal_rotation"])
+    rho, legs = [], []
+    for k in range(1, 7):
+        a, rpy = joints[f"leg{k}_u1"]
+        b = joints[f"platform_to_B{k}"][0]
+        d = p0 + R0 @ b - a
+        rho.append(float(np.linalg.norm(d)))
+        # The leg frame's z axis is the leg's direction at the nominal pose.
+        np.testing.assert_allclose(pin.rpy.rpyToMatrix(rpy)[:, 2], d / rho[-1], atol=1e-12)
+        m_c, c_c, i_c = links[f"leg{k}_cylinder"]
+        m_r, c_r, i_r = links[f"leg{k}_rod"]
+        rod_com = c_r + np.array([0.0, 0.0, rho[-1]])
+        legs.append(_about_origin(m_c, c_c, i_c) + _about_origin(m_r, rod_com, i_r))
+    m_p, c_p, i_p = links["platform"]
+    tips = [links[f"leg{k}_tip"] for k in range(1, 7)]
+    m_t = tips[0][0]
+    assert all(t[0] == m_t and np.all(t[1] == 0.0) for t in tips)
+    b_sum = sum(joints[f"platform_to_B{k}"][0] for k in range(1, 7))
+    mass = m_p + 6 * m_t
+    return {"platform": (m_p, c_p, i_p), "legs": legs, "tip_mass": m_t,
+            "tip_inertia": tips[0][2], "rho": np.array(rho), "moving_mass": mass,
+            "moving_com": (m_p * c_p + m_t * b_sum) / mass}
+
+
+def _assert_inertia(actual: pin.Inertia, mass: float, com: np.ndarray, inertia: np.ndarray,
+                    what: str) -> None:
+    assert actual.mass == pytest.approx(mass, rel=1e-12, abs=1e-15), what
+    np.testing.assert_allclose(actual.lever, com, rtol=0, atol=1e-15, err_msg=what)
+    np.testing.assert_allclose(actual.inertia, inertia, rtol=1e-12, atol=1e-18, err_msg=what)
+
+
+def test_the_dynamics_inertias_are_the_urdfs_under_the_documented_simplification(
+        dyn: PlatformDynamics) -> None:
+    """The URDF tree the dynamics integrates and its reduced model carry the
+    committed URDF's inertias, simplified as documented; the one inertia
+    dropped, the tips' rotational one, is negligible beside a leg's."""
+    want = _simplified_inertias()
+    cl, tree, reduced = dyn.closed_loop, dyn.tree_model, dyn.model
+    np.testing.assert_allclose(want["rho"], dyn.geometry.nominal_leg_lengths, rtol=0,
+                               atol=1e-15)
+    _assert_inertia(tree.inertias[cl.platform_joint], *want["platform"], "tree platform")
+    _assert_inertia(reduced.inertias[reduced.getJointId("platform")], *want["platform"],
+                    "reduced platform")
+    zero3 = np.zeros(3)
+    for i, ((u1, u2), jack, damper) in enumerate(zip(cl.universal_joints, cl.jack_joints,
+                                                     cl.damper_joints, strict=True)):
+        leg = want["legs"][i]
+        _assert_inertia(tree.inertias[u1], 0.0, zero3, np.zeros((3, 3)), f"tree leg {i + 1} u1")
+        _assert_inertia(tree.inertias[u2], 0.0, zero3, leg, f"tree leg {i + 1}")
+        _assert_inertia(tree.inertias[jack], 0.0, zero3, np.zeros((3, 3)),
+                        f"tree leg {i + 1} rod")
+        _assert_inertia(tree.inertias[damper], want["tip_mass"], zero3, np.zeros((3, 3)),
+                        f"tree tip {i + 1}")
+        _assert_inertia(reduced.inertias[reduced.getJointId(f"leg{i + 1}_u1")], 0.0, zero3,
+                        np.zeros((3, 3)), f"reduced leg {i + 1} u1")
+        _assert_inertia(reduced.inertias[reduced.getJointId(f"leg{i + 1}_u2")], 0.0, zero3, leg,
+                        f"reduced leg {i + 1}")
+        _assert_inertia(reduced.inertias[reduced.getJointId(f"leg{i + 1}_length")],
+                        want["tip_mass"], zero3, np.zeros((3, 3)), f"reduced tip {i + 1}")
+    assert dyn.moving_mass == pytest.approx(want["moving_mass"], rel=1e-14)
+    np.testing.assert_allclose(dyn.moving_com, want["moving_com"], rtol=0, atol=1e-15)
+    # The tips' own rotational inertia, dropped: 1e-6 kg·m², 1.5e-5 of a leg's swing.
+    assert np.abs(want["tip_inertia"]).max() <= 1e-4 * np.abs(want["legs"][0]).max()
+
+
+@pytest.fixture(scope="module")
+def urdf_tree() -> pin.Model:
+    """The committed URDF loaded by Pinocchio, its inertias simplified here (not
+    by the dynamics' code): the KKT test's independent model."""
+    want = _simplified_inertias()
+    model = pin.buildModelFromUrdf(str(URDF))
+    for k in range(1, 7):
+        # The URDF's leg links: cardan (massless), cylinder on u2, rod on the
+        # jack, tip on the damper.
+        model.inertias[model.getJointId(f"leg{k}_u2")] = pin.Inertia(0.0, np.zeros(3),
+                                                                    want["legs"][k - 1])
+        model.inertias[model.getJointId(f"leg{k}_jack")] = pin.Inertia.Zero()
+        model.inertias[model.getJointId(f"leg{k}_damper")] = pin.Inertia(
+            want["tip_mass"], np.zeros(3), np.zeros((3, 3)))
+        # The rod now weighs nothing: an armature keeps the tree's mass matrix
+        # regular for constraintDynamics, whose jacks are free (armature·j̈ = f);
+        # its value never reaches the platform (the dynamics' tree uses 1 kg).
+        model.armature[model.joints[model.getJointId(f"leg{k}_jack")].idx_v] = 0.5
+    return model
+
+
+def test_platform_acceleration_equals_an_exact_kkt_solve(dyn: PlatformDynamics,
+                                                        urdf_tree: pin.Model) -> None:
     """The integrated model (jacks locked, 24 DOF) gives the platform the
     acceleration of the URDF tree (30 DOF) with the jacks prescribed, solved
-    here as a KKT system from Pinocchio's mass matrix and loop Jacobian."""
+    here as a KKT system from Pinocchio's mass matrix and loop Jacobian, for
+    the committed URDF with its inertias simplified by this test's own code."""
     rng = np.random.default_rng(0)
     dyn.reset(gp.pose_from_coordinates([0.02, -0.01, 0.5, 0.1, 0.05, -0.1]))
     dyn.u = rng.normal(0, 0.01, 6)
     _kick(dyn, rng.normal(0, 0.05, 6))
     a_reduced = dyn.platform_acceleration()
-    m, cl = dyn.tree_model, dyn.closed_loop
+    m, cl = urdf_tree, dyn.closed_loop
+    assert list(m.names) == list(cl.model.names) and (m.nq, m.nv) == (31, 30)  # dyn.q's layout
     d, q, v = m.createData(), dyn.q, dyn.v
     assert np.abs(cl.loop_residual(q)).max() < 1e-14
     assert np.abs(cl.loop_jacobian(q) @ v).max() < 1e-14

@@ -20,12 +20,15 @@ it may move a jack faster than the servo's 2 cm/s, and is reported apart
 ``drive_speeds``).
 
 **Masses.** The platform (plate and an optional payload) is a rigid body;
-the leg tips (damper and spherical joint) move with it at the B_i. The legs
-keep their rotational inertia about A_i (jack body and rod, the rod at its
-nominal length) but carry no weight: as in the report's own calibration
-model (§2.4.2, "F = Σ f_i n_i = (m + M) g"), the legs are two-force members
-whose weight goes to the base. This is a documented simplification; it makes
-the sensed leg forces exactly those of the platform's load.
+the leg tips (damper and spherical joint) move with it at the B_i, as point
+masses (the URDF's 1e-6 kg·m² tip inertia, 1.5e-5 of a leg's, is dropped).
+The legs keep their rotational inertia about A_i (jack body and rod, the rod
+at its nominal length) but carry no weight: as in the report's own
+calibration model (§2.4.2, "F = Σ f_i n_i = (m + M) g"), the legs are
+two-force members whose weight goes to the base. This is a documented
+simplification; it makes the sensed leg forces exactly those of the
+platform's load. ``tests/test_dynamics.py`` checks these inertias against
+the committed URDF's, read independently of this module.
 
 **The integrated model.** Since the jacks are prescribed and the damper
 joint transmits only its own spring force along the leg, the jack's motion

@@ -4,7 +4,9 @@ the emulator (RR-1003 §2.2, Fig. 2.1, §4.5)."""
 
 from __future__ import annotations
 
+import itertools
 import math
+import types
 from pathlib import Path
 
 import numpy as np
@@ -109,6 +111,109 @@ def run(emu: Emulator, controller, seconds: float, each=None) -> list:
         if each is not None:
             each(emu, command)
     return commands
+
+
+
+# -- the physics behind the closed-loop tolerances -----------------------------------
+
+MU = 0.3
+"""Friction of face_scenario's block, and its controller's estimate μ̂."""
+
+
+def sensing_error(command, contact, planar: bool = True) -> float:
+    """‖F − F_true‖ [N]: the force the controller reads, −(J⁻ᵗf − weight)
+    before the friction correction, against the contact's true force (in the
+    task plane when ``planar``). With exact sensors (ideal preset) this is
+    the inertia force of the platform and its swinging legs, which a static
+    reading takes for load; the faulty presets add quantisation and noise."""
+    e = command.diagnostics.wrench[:3] + contact.info.force
+    if planar:
+        e[2] = 0.0
+    return float(np.linalg.norm(e))
+
+
+def estimate_bands(forces: np.ndarray, normal_forces: np.ndarray, r: np.ndarray,
+                   mu: float = MU) -> tuple[np.ndarray, np.ndarray]:
+    """The range of ‖F_c‖ the friction correction can give at each cycle of a
+    contact phase but its first, from the true normal forces N and the
+    sensing errors r [N] (§2.2, "module de correction de force").
+
+    Args:
+        forces: (k, 3) the estimates F_c of k consecutive contact cycles.
+        normal_forces, r: (k,) the true N and the sensing errors.
+
+    Returns:
+        (lo, hi), each (k − 1,), for cycles 1 … k − 1 (the first has no
+        tangent yet, so no correction).
+
+    The correction subtracts s = μ̂‖F‖/√(1 + μ̂²) along the tangent t of the
+    last cycle (orthogonal to the last F_c), so that
+    ‖F_c‖² = ‖F‖²/(1 + μ̂²) − 2s·(F_c·t): the friction leaves ‖F‖/√(1 + μ̂²)
+    whatever its direction, plus a lag term, |F_c·t| = ‖F_c‖·|sin Δθ| with Δθ
+    the turn of F_c since the last cycle. With μ̂ = μ and Coulomb's
+    |f_t| ≤ μN, ‖F‖ = √(N² + f_t²) ± r lies in [N − r, N√(1 + μ²) + r], so
+    N/√(1 + μ²) ≤ ‖F_c‖ ≤ N up to the sensing and lag terms, with equality
+    while sliding (the lower end, a stuck contact, is 4.2 % low for μ = 0.3).
+    The sensing term is taken as (1 + μ)·r, above r/√(1 + μ²).
+    """
+    f = np.asarray(forces, dtype=float)
+    magnitude = np.linalg.norm(f, axis=1)
+    cos = np.einsum("ij,ij->i", f[1:], f[:-1]) / (magnitude[1:] * magnitude[:-1])
+    lag = mu * magnitude[1:] * np.sqrt(np.clip(1.0 - cos**2, 0.0, 1.0))
+    n, e = np.asarray(normal_forces)[1:], (1.0 + mu) * np.asarray(r)[1:]
+    return n / math.sqrt(1.0 + mu * mu) - e - lag, n + e + lag
+
+
+def quantisation_bias(emu: Emulator, direction) -> float:
+    """Largest deterministic error [N] of the force read along the unit
+    ``direction``: half a count of rounding on each leg (when the preset
+    quantises) and the gauges' non-linearity, through F = Σ f_i n_i."""
+    p = emu.params
+    per_leg = (p.force_count / 2 if p.quantize_forces else 0.0) \
+        + p.force_nonlinearity * p.force_full_scale
+    n = gp.inverse_jacobian(G, emu.truth().pose)[:, :3]
+    return float(np.abs(n @ np.asarray(direction, dtype=float)).sum()) * per_leg
+
+
+def contact_stiffness(contact: PlanarObjectContact, normal) -> float:
+    """Stiffness [N/m] of the force along ``normal`` at the contact point: the
+    tool holder's k_n in series with the platform's damper compliance there,
+    wᵀ K⁻¹ w with K = k J⁻ᵗ J⁻¹ at nominal and w the unit wrench at C."""
+    Jinv = gp.inverse_jacobian(G, G.nominal_pose)
+    K = G.damper_stiffness * Jinv.T @ Jinv
+    n = np.asarray(normal, dtype=float)
+    arm = contact.tool_position - G.nominal_pose.translation
+    w = np.concatenate([n, np.cross(arm, n)])
+    return 1.0 / (w @ np.linalg.solve(K, w) + 1.0 / contact.k_n)
+
+
+def loaded_velocity(emu: Emulator, velocity) -> np.ndarray:
+    """The velocity [m/s] of C when the jacks run at J⁻¹·v with J⁻¹ the rigid
+    inverse Jacobian, as the controllers order (v = (velocity, 0) at nominal).
+
+    The dampers hold the moving mass: their static forces f(X) = J⁻ᵗ⁻¹W(X)
+    change along the path, so the platform follows k(J⁻¹Ẋ − ρ̇_jack) =
+    (∂f/∂X)·Ẋ, i.e. Ẋ = (J⁻¹ − (∂f/∂X)/k)⁻¹·J⁻¹·v: 2.2 % faster than v for a
+    lateral motion of the main gauche, exact for a vertical one.
+    """
+    dyn = emu.dynamics
+    mass, com = dyn.moving_mass, dyn.moving_com
+
+    def static_forces(T: pin.SE3) -> np.ndarray:
+        weight = mass * np.array([0.0, 0.0, -9.81])
+        return gp.leg_forces_from_wrench(G, T, np.concatenate(
+            [weight, np.cross(T.rotation @ com, weight)]))
+
+    def moved(xi: np.ndarray) -> pin.SE3:
+        T = G.nominal_pose
+        return pin.SE3(pin.exp3(xi[3:]) @ T.rotation, T.translation + xi[:3])
+
+    h = 1e-6  # [m, rad]
+    dfdx = np.column_stack([(static_forces(moved(h * e)) - static_forces(moved(-h * e)))
+                            / (2 * h) for e in np.eye(6)])
+    Jinv = gp.inverse_jacobian(G, G.nominal_pose)
+    v = np.concatenate([np.asarray(velocity, dtype=float), np.zeros(3)])
+    return np.linalg.solve(Jinv - dfdx / G.damper_stiffness, Jinv @ v)[:3]
 
 
 # -- the QP ----------------------------------------------------------------------
@@ -312,8 +417,11 @@ def test_at_rest_in_free_space_the_contact_wrench_estimate_is_zero():
     emu.advance(0.5)
     controller = VelocityController.from_params(limits={"period": emu.link_period})
     command = controller.update(emu.read())
-    assert np.abs(command.diagnostics.wrench[:3]).max() < 0.02
-    assert np.abs(command.diagnostics.wrench[3:]).max() < 0.002
+    # Exactly, to round-off: the reset is the static equilibrium of the
+    # physics' own moving mass, which is the controller's nominal one (about
+    # 1e-12 N measured; one force count is 0.15 N).
+    assert np.abs(command.diagnostics.wrench[:3]).max() < 1e-9  # [N]
+    assert np.abs(command.diagnostics.wrench[3:]).max() < 1e-10  # [N·m]
 
 
 def test_remove_friction_recovers_the_normal_force_of_a_sliding_contact():
@@ -392,49 +500,109 @@ def windowed_speed(times: np.ndarray, positions: np.ndarray, window: float) -> n
     return np.diff(positions[idx]) / np.diff(times[idx])
 
 
-def regulation(preset: str, seconds: float = 2 * SETTLE, **params):
+REGULATION = 0.02
+"""Once settled, ‖F_c‖ − F_d stays within this fraction of F_d (ideal preset):
+what is left are the stick-slip transitions, whose inertia forces reach
+0.2 N (4 %) for a cycle and which the loop, c_p·K ≈ 3 /s, averages over some
+30 cycles (measured ±1 %)."""
+
+
+def regulation(preset: str, seconds: float = 2 * SETTLE, **params) -> types.SimpleNamespace:
+    """A face_scenario run; per cycle the time, the true normal force, x of C,
+    the status and mode, ‖V_n‖, F_c, the sensing error and whether the
+    contact slides."""
     emu, contact, controller = face_scenario(preset, **params)
     log = []
     run(emu, controller, seconds, lambda e, c: log.append(
         (e.time, contact.info.normal_force, e.truth().pose.translation[0], str(c.status),
-         str(c.diagnostics.mode), float(np.linalg.norm(c.diagnostics.v_normal)))))
-    t, f, x, status, mode, vn = (np.array(c) for c in zip(*log, strict=True))
-    return controller, t, f, x, status, mode, vn
+         str(c.diagnostics.mode), float(np.linalg.norm(c.diagnostics.v_normal)),
+         c.diagnostics.force.copy(), sensing_error(c, contact), contact.info.sliding)))
+    columns = (np.array(c) for c in zip(*log, strict=True))
+    names = ("t", "f", "x", "status", "mode", "vn", "forces", "r", "sliding")
+    return types.SimpleNamespace(emu=emu, contact=contact, controller=controller,
+                                 **dict(zip(names, columns, strict=True)))
 
 
 def test_force_regulation_against_a_stiff_face_in_the_ideal_preset():
-    controller, t, f, x, status, mode, vn = regulation("ideal", k_n=2e5)
-    assert set(status) == {"ok"}
-    assert mode[-1] == "contact"
+    run_ = regulation("ideal", k_n=2e5)
+    controller = run_.controller
+    assert set(run_.status) == {"ok"}
+    assert run_.mode[-1] == "contact"
     fd = controller.params.force_setpoint
-    force = settled(f)
-    assert np.abs(force - fd).max() <= 0.1 * fd, (force.min(), force.max())
-    # The tangential speed, V_t = √(V_d² − V_n²), over 1 s windows.
+    force, forces, r = settled(run_.f), settled(run_.forces), settled(run_.r)
+    estimate = np.linalg.norm(forces, axis=1)
+    # The controller's estimate is regulated to F_d, and it reads the true
+    # normal force N within the friction correction's band: so N lies in
+    # [F_d, √(1 + μ²)·F_d] (sliding at the low end, stuck at most 4.4 % above),
+    # widened by the settled regulation's spread.
+    assert np.all(np.abs(estimate - fd) <= REGULATION * fd), (estimate.min(), estimate.max())
+    lo, hi = estimate_bands(forces, force, r)
+    assert np.all((lo <= estimate[1:]) & (estimate[1:] <= hi))
+    low, high = (1 - REGULATION) * fd, (math.sqrt(1 + MU**2) + REGULATION) * fd
+    assert np.all((low <= force) & (force <= high)), (force.min(), force.max())
+    # The tangential speed, V_t = √(V_d² − V_n²), as the loaded platform
+    # follows it (loaded_velocity: 2.2 % faster along x), over 1 s windows:
+    # within 0.5 % while sliding; a contact stuck a fraction s of a window
+    # holds C back, or lets it catch up, by up to s.
     vd = controller.params.speed
-    vt = math.sqrt(vd**2 - float(np.mean(settled(vn))) ** 2)
-    speed = windowed_speed(settled(t), settled(x), 1.0)
-    assert np.abs(np.abs(speed) - vt).max() <= 0.1 * vt, (speed.min(), speed.max(), vt)
-    print(f"ideal: |F - F_d| <= {np.abs(force - fd).max():.3f} N, "
-          f"V_t {np.abs(speed).mean() * 1e3:.4f} mm/s (set {vt * 1e3:.4f})")
+    vt = math.sqrt(vd**2 - float(np.mean(settled(run_.vn))) ** 2)
+    expected = abs(float(loaded_velocity(run_.emu, (vt, 0.0, 0.0))[0]))
+    t, x, sliding = settled(run_.t), settled(run_.x), settled(run_.sliding)
+    edges = np.searchsorted(t, np.arange(t[0], t[-1], 1.0))
+    speed = np.abs(np.diff(x[edges]) / np.diff(t[edges]))
+    stuck = np.array([1.0 - sliding[a:b].mean() for a, b in itertools.pairwise(edges)])
+    assert np.all(np.abs(speed / expected - 1.0) <= 0.005 + stuck), (speed / expected, stuck)
+    print(f"ideal: N in [{force.min():.3f}, {force.max():.3f}] N (band [{low:.3f}, "
+          f"{high:.3f}]), V_t {speed.mean() * 1e3:.4f} mm/s (set {vt * 1e3:.4f}, loaded "
+          f"{expected * 1e3:.4f}), 1 s windows {np.round(speed / expected - 1, 4)} with "
+          f"stuck fractions {np.round(stuck, 2)}")
 
 
 @pytest.mark.slow
 def test_force_regulation_degrades_with_the_link_but_stays_stable():
+    """The ideal, shared-memory and serial links (no glitch rejection).
+
+    Bounds on the true normal force N, from each preset's parameters: the
+    friction band (a stuck contact holds N up to √(1 + μ²) − 1 = 4.4 % above
+    the regulated estimate), the sensors' error along the normal (half a
+    count and the non-linearity on each leg, plus 4σ of noise, ×(1 + μ)), and
+    for the worst cycle the motion the loop orders before it hears of it,
+    K·V_d·L (K the contact's stiffness in series with the platform's, L the
+    link's round trip with the queued orders). The loop is stable while
+    c_p·K·L < π/2 (1.42 for the serial link: it rings)."""
     figures = {}
     for preset in ("ideal", "shared_memory", "serial_link"):
-        controller, t, f, x, status, mode, _vn = regulation(preset)
-        fd = controller.params.force_setpoint
-        force = settled(f)
-        speed = windowed_speed(settled(t), settled(x), 2.0)
-        vd = controller.params.speed
+        run_ = regulation(preset)
+        emu, controller = run_.emu, run_.controller
+        p, fd = controller.params, controller.params.force_setpoint
+        force = settled(run_.f)
+        speed = windowed_speed(settled(run_.t), settled(run_.x), 2.0)
         figures[preset] = (float(np.sqrt(np.mean((force - fd) ** 2))),
                            float(np.abs(force - fd).max()),
-                           float(np.abs(np.abs(speed) - vd).max() / vd))
-        assert set(status) == {"ok"} and mode[-1] == "contact", preset
-        assert abs(force.mean() - fd) <= 0.05 * fd, preset  # stable, on target on average
-        assert np.abs(force - fd).max() <= 0.5 * fd, preset
+                           float(np.abs(np.abs(speed) - p.speed).max() / p.speed))
+        assert set(run_.status) == {"ok"} and run_.mode[-1] == "contact", preset
+        normal = (0.0, 1.0, 0.0)
+        bias = quantisation_bias(emu, normal)
+        noise = 4 * emu.params.force_noise * emu.params.force_count * float(np.abs(
+            gp.inverse_jacobian(G, emu.truth().pose)[:, 1]).sum())
+        stiffness = contact_stiffness(run_.contact, normal)
+        latency = p.limits.latency + emu.link_period
+        assert stiffness * p.force_gain * latency < math.pi / 2, preset  # stable
+        friction = math.sqrt(1 + MU**2) - 1
+        stuck = 1.0 - float(np.mean(settled(run_.sliding)))
+        # On average: the estimate's mean is F_d (the force is integrated
+        # into position: no steady error), the stuck share of the cycles adds
+        # its friction excess, the sensors their bias; 1 % for the loop's
+        # transients over the window.
+        mean_low = fd - (1 + MU) * bias - 0.01 * fd
+        mean_high = fd * (1 + stuck * friction) + (1 + MU) * bias + 0.01 * fd
+        assert mean_low <= force.mean() <= mean_high, (preset, force.mean(), mean_low,
+                                                       mean_high)
+        worst = friction * fd + (1 + MU) * (bias + noise) + stiffness * p.speed * latency
+        assert np.abs(force - fd).max() <= worst, (preset, np.abs(force - fd).max(), worst)
         print(f"{preset:14s} force RMS error {figures[preset][0]:.3f} N, worst "
-              f"{figures[preset][1]:.3f} N, worst 2 s tangential speed error "
+              f"{figures[preset][1]:.3f} N (bound {worst:.3f}), mean {force.mean():.3f} N in "
+              f"[{mean_low:.3f}, {mean_high:.3f}], worst 2 s tangential speed error "
               f"{100 * figures[preset][2]:.1f} %")
     assert figures["ideal"][0] < figures["shared_memory"][0] < figures["serial_link"][0]
 
@@ -512,7 +680,10 @@ def dataclass_dict(obj) -> dict:
 
 def test_diagnostics_map_the_terms_of_figure_2_1():
     emu, contact, controller = face_scenario("ideal")
-    commands = run(emu, controller, 4.0)
+    log = []
+    commands = run(emu, controller, 4.0, lambda e, c: log.append(
+        (str(c.diagnostics.mode), c.diagnostics.force.copy(), contact.info.normal_force,
+         sensing_error(c, contact))))
     command = commands[-1]
     d = command.diagnostics
     assert command.status == "ok" and command.rho_dot.shape == (6,)
@@ -523,10 +694,31 @@ def test_diagnostics_map_the_terms_of_figure_2_1():
     assert abs(d.v_tangent @ n) < 1e-12
     assert np.linalg.norm(np.cross(d.v_normal, n)) < 1e-12
     assert np.linalg.norm(d.v_normal + d.v_tangent) == pytest.approx(controller.params.speed)
-    # The force estimate is the contact's (robot on environment = −(load on platform)).
-    assert np.linalg.norm(d.force) == pytest.approx(contact.info.normal_force, rel=0.3)
-    assert d.pose is not None and np.allclose(d.pose.translation,
-                                              emu.truth().pose.translation, atol=2e-4)
+    # The force estimate is the contact's (robot on environment = −(load on
+    # platform)): ‖F_c‖ within the friction correction's band of the true
+    # normal force (estimate_bands) at every contact cycle but the first, and
+    # equal to it while sliding, as at the end of the run. The sensors are
+    # exact here: r is the inertia force, a static reading's only error
+    # (measured ≤ 0.017 N over the contact phase, 0.5 % of the force).
+    mode, forces, normal, r = (np.array(c) for c in zip(*log, strict=True))
+    phase = np.flatnonzero(mode == "contact")
+    assert len(phase) > 100 and np.all(np.diff(phase) == 1)
+    assert r[phase].max() <= 0.1  # [N]: quasi-static, so that the band is not vacuous
+    estimate = np.linalg.norm(forces, axis=1)[phase[1:]]
+    lo, hi = estimate_bands(forces[phase], normal[phase], r[phase])
+    print(f"‖F_c‖ − true normal force over the contact phase: "
+          f"{(estimate - normal[phase[1:]]).min():+.4f} to "
+          f"{(estimate - normal[phase[1:]]).max():+.4f} N, r ≤ {r[phase].max():.4f} N; "
+          f"closest to the band: {(estimate - lo).min():.4f}, {(hi - estimate).min():.4f} N")
+    assert np.all((lo <= estimate) & (estimate <= hi))
+    assert contact.info.sliding
+    assert abs(np.linalg.norm(d.force) - contact.info.normal_force) <= (1 + MU) * r[-1]
+    # Exact lengths: the pose estimate is the reading's, one link period before
+    # the truth after the last advance, so they differ by C's motion over one
+    # period, at most V_d·T = 4 µm (measured 1 µm).
+    assert d.pose is not None
+    drift = np.linalg.norm(d.pose.translation - emu.truth().pose.translation)
+    assert drift <= controller.params.speed * emu.link_period, drift
 
 
 def test_search_is_guarded_by_its_distance():
@@ -539,7 +731,14 @@ def test_search_is_guarded_by_its_distance():
     assert Status.SEARCH_EXHAUSTED in statuses
     first = statuses.index(Status.SEARCH_EXHAUSTED)
     assert all(s == "ok" for s in statuses[:first])
-    assert first * emu.link_period == pytest.approx(1.0, abs=0.1)  # 2 mm at 2 mm/s
+    # 2 mm at 2 mm/s, which the loaded platform runs 2.2 % faster
+    # (loaded_velocity); the step to 2 mm/s sets the platform ringing on its
+    # dampers, ±V/ω, at most ±0.12 mm (±61 ms) for its slowest sway, 2.6 Hz
+    # (measured ±0.08 mm at 4 Hz along x), and the distance is checked once a
+    # link period.
+    speed = abs(float(loaded_velocity(emu, (2e-3, 0.0, 0.0))[0]))
+    tolerance = 1.0 / (2 * math.pi * 2.6) + emu.link_period  # [s]: (V/ω)/V + T
+    assert first * emu.link_period == pytest.approx(2e-3 / speed, abs=tolerance)
     assert np.all(commands[-1].rho_dot == 0.0)
 
 
@@ -624,10 +823,20 @@ def test_default_recovery_returns_to_the_face_after_losing_it():
     modes = [c.diagnostics.mode for c in run(emu, controller, 0.3)]
     assert Mode.LOST in modes
     emu.add_contact(contact)
-    commands = run(emu, controller, 4.0)
+    # Back on the face, 8.8 N at once (the recovery pressed on through the
+    # gap), sticking, then ramping back: 6 s to settle (after 4 s ‖F_c‖ still
+    # overshoots by 2 % and the stuck contact holds N 4 % above it).
+    commands = run(emu, controller, 6.0)
     assert all(c.ok for c in commands)
     assert controller.mode == Mode.CONTACT
-    assert contact.info.normal_force == pytest.approx(5.0, rel=0.2)
+    fd = controller.params.force_setpoint
+    estimate = float(np.linalg.norm(commands[-1].diagnostics.force))
+    r = sensing_error(commands[-1], contact)
+    assert abs(estimate - fd) <= REGULATION * fd  # settled, as in the regulation runs
+    # The true normal force is one that this estimate can come from.
+    lo = estimate - (1 + MU) * r
+    hi = math.sqrt(1 + MU**2) * (estimate + (1 + MU) * r)
+    assert lo <= contact.info.normal_force <= hi, (lo, contact.info.normal_force, hi)
 
 
 # -- failures: safe stops --------------------------------------------------------------

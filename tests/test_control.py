@@ -607,6 +607,139 @@ def test_force_regulation_degrades_with_the_link_but_stays_stable():
     assert figures["ideal"][0] < figures["shared_memory"][0] < figures["serial_link"][0]
 
 
+INSERTION_AXIS = tuple((np.array([1.0, -0.4, 1.0]) / math.sqrt(2.16)).tolist())
+"""The spatial scenario's insertion axis, world axes: 16° into the face
+(normal y), which the controller must project away, and half up, a motion
+that a planar task, holding its height, cannot make."""
+
+
+def spatial_scenario(preset: str, seed: int = 0):
+    """The hybrid controller in spatial mode against face_scenario's block
+    face (normal y, μ = μ̂ = 0.3, 2e4 N/m tool holder), 0.2 mm from the tool:
+    a search along −y, then F_d = 5 N along the measured normal while sliding
+    along the insertion axis projected on the face at V_d = 1 mm/s."""
+    emu = Emulator.from_preset(preset, seed=seed)
+    emu.set_force_calibration(*emu.true_force_calibration)
+    # The reading sampled when the emulator was built was converted with the
+    # uncalibrated table (5.5 N off vertically in shared_memory, which a
+    # spatial task, unlike a planar one, reads as a contact); a reset
+    # re-samples it with the calibration loaded.
+    emu.reset()
+    block = Outline(np.array([(-30.0, -20.0), (30.0, -20.0), (30.0, 20.0), (-30.0, 20.0)]) * 1e-3,
+                    0.0, 0.03, MU, MU)
+    contact = PlanarObjectContact(block, [0.0, -0.0222, Z0 + 0.015], k_n=2e4)
+    emu.add_contact(contact)
+    speed = 1e-3  # [m/s]
+    controller = HybridForceController.from_params(
+        task="spatial", insertion_axis=INSERTION_AXIS, speed=speed,
+        search_velocity=(0.0, -speed, 0.0), search_distance=0.01, friction_estimate=MU,
+        glitch_rejection=True,
+        limits={"period": emu.link_period,
+                "latency": 2 * emu.params.link_latency + 4 * emu.params.queue_service_period})
+    return emu, contact, controller
+
+
+@pytest.mark.parametrize("preset", ["ideal", "shared_memory"])
+def test_spatial_mode_presses_along_the_measured_normal_and_slides_along_the_axis(preset):
+    """§2.2 in 3-D (the assembly's mode, task = "spatial"): after the search,
+    the controller presses F_d along the normal it measures and moves along
+    the insertion axis projected on the face at V_t = √(V_d² − V_n²), within
+    2 cm/s and the force limits at every physics step.
+
+    The bounds, in the settled second half of an 8 s run (contact by 0.6 s,
+    the force ramps at V_d and settles by 3.5 s), the contact sliding:
+
+    * F_c against the true normal force N·n: while sliding the friction is
+      μN along the slip, so the correction (μ̂ = μ) leaves the sensing error
+      r (×(1 + μ) at most) and μN·φ, φ the angle between the slip and the
+      tangent the correction used;
+    * N against F_d: the sensors' bias and 4σ noise along the normal
+      (×(1 + μ)), the vertical error in quadrature, δ_z²/(2F_d) (3-D: no
+      projection), and K·V_d·L for the loop's round trip L; on average only
+      the bias, and 1 % for the loop's transients;
+    * the velocity of C: the loaded platform's (loaded_velocity: 2.2 % faster
+      along x) within 0.5 %, plus the faulty preset's integer velocity orders,
+      half a DAC unit on each leg through J.
+    """
+    emu, contact, controller = spatial_scenario(preset)
+    p, fd = controller.params, controller.params.force_setpoint
+    worst = {"speed": 0.0, "force": 0.0}
+
+    def watch(state):
+        worst["speed"] = max(worst["speed"], float(np.abs(state.jack_speeds).max()))
+        worst["force"] = max(worst["force"], float(np.abs(state.leg_forces).max()))
+
+    emu.subscribe(watch, every=emu.params.physics_dt)
+    log, commands = [], []
+    for _ in range(round(8.0 / emu.link_period)):
+        used = controller.tangent  # the tangent this cycle's friction correction uses
+        command = controller.update(emu.read())
+        commands.append(command)
+        emu.command_velocity(command.rho_dot)
+        emu.advance(emu.link_period)
+        info, d = contact.info, command.diagnostics
+        friction = info.normal_force * info.normal - info.force  # robot on environment
+        log.append((emu.time, str(d.mode), d.force.copy(), -info.normal, info.normal_force,
+                    friction, info.sliding, sensing_error(command, contact, planar=False),
+                    float(np.linalg.norm(d.v_normal)),
+                    np.full(3, np.nan) if used is None else used,
+                    emu.truth().pose.translation.copy()))
+    # Every cycle: a valid order within the jacks' 2 cm/s, and at every
+    # physics step the jacks within 2 cm/s and the legs within the sensors'
+    # 300 N (below the jacks' 1500 N).
+    assert all(c.ok for c in commands)
+    assert max(float(np.abs(c.rho_dot).max()) for c in commands) <= 0.02
+    assert worst["speed"] <= 0.02 and worst["force"] <= 300.0
+    t, mode, forces, normals, N, friction, sliding, r, vn, used, position = (
+        np.array(c) for c in zip(*log, strict=True))
+    assert t[mode == "contact"][0] < 1.0
+    w = t >= 4.0
+    assert set(mode[w]) == {"contact"} and sliding[w].all()
+    forces, normals, N, friction, r, used = (a[w] for a in (forces, normals, N, friction, r,
+                                                            used))
+    # Along the measured normal: F_c is the true normal force.
+    phi = np.arccos(np.clip(np.einsum("ij,ij->i", friction, used)
+                            / np.linalg.norm(friction, axis=1), -1.0, 1.0))
+    error = np.linalg.norm(forces - N[:, None] * normals, axis=1)
+    assert np.all(error <= (1 + MU) * r + MU * N * phi), np.max(
+        error - (1 + MU) * r - MU * N * phi)
+    angle = np.degrees(np.arccos(np.einsum("ij,ij->i", forces, normals)
+                                 / np.linalg.norm(forces, axis=1)))
+    # ... regulated to F_d.
+    n = normals.mean(axis=0)
+    n /= np.linalg.norm(n)
+    count = emu.params.force_count
+    n_legs = gp.inverse_jacobian(G, emu.truth().pose)[:, :3]
+    noise = 4 * emu.params.force_noise * count
+    bias = quantisation_bias(emu, n)
+    spread = float(np.abs(n_legs @ n).sum()) * noise
+    vertical = quantisation_bias(emu, (0.0, 0.0, 1.0)) + float(np.abs(n_legs[:, 2]).sum()) * noise
+    stiffness = contact_stiffness(contact, n)
+    latency = p.limits.latency + emu.link_period
+    per_cycle = (1 + MU) * (bias + spread) + vertical**2 / (2 * fd) \
+        + stiffness * p.speed * latency
+    assert np.abs(N - fd).max() <= per_cycle, (np.abs(N - fd).max(), per_cycle)
+    assert abs(N.mean() - fd) <= (1 + MU) * bias + 0.01 * fd, N.mean()
+    # Along the insertion axis on the face, at V_t.
+    v_t = math.sqrt(p.speed**2 - float(np.mean(vn[w])) ** 2)
+    axis = np.asarray(INSERTION_AXIS) - (np.asarray(INSERTION_AXIS) @ n) * n
+    axis /= np.linalg.norm(axis)
+    expected = loaded_velocity(emu, v_t * axis)
+    velocity = np.polyfit(t[w], position[w], 1)[0]
+    J = np.linalg.inv(gp.inverse_jacobian(G, emu.truth().pose))
+    dac = 0.5 * emu.params.velocity_resolution * float(np.linalg.norm(J[:3], axis=0).sum())
+    assert np.linalg.norm(velocity - expected) <= 0.005 * v_t + dac, (velocity, expected)
+    along = 0.5 * emu.params.velocity_resolution * float(np.abs(axis @ J[:3]).sum())
+    assert abs((velocity - expected) @ axis) <= 0.005 * v_t + along, (velocity @ axis, v_t)
+    print(f"{preset}: |F_c − N·n| ≤ {error.max():.3f} N (r ≤ {r.max():.3f} N, slip to "
+          f"tangent ≤ {np.degrees(phi).max():.2f}°), F_c to the true normal ≤ "
+          f"{angle.max():.2f}°; N − F_d in [{(N - fd).min():+.4f}, {(N - fd).max():+.4f}] N "
+          f"(bound {per_cycle:.3f}), mean {N.mean() - fd:+.4f}; velocity "
+          f"{np.round(velocity * 1e3, 4)} mm/s, loaded V_t {np.round(expected * 1e3, 4)} "
+          f"(V_t {v_t * 1e3:.4f}, bound {(0.005 * v_t + dac) * 1e3:.4f} mm/s); "
+          f"jacks ≤ {worst['speed'] * 1e3:.2f} mm/s, legs ≤ {worst['force']:.1f} N")
+
+
 @pytest.mark.slow
 def test_glitch_rejection_removes_the_faulty_readings_from_the_force_estimate():
     """§2.4.1: about 5 % of the readings are 20-30 counts off, some

@@ -337,7 +337,11 @@ def test_slow_sway_keeps_its_energy(payload: float, com: list[float], kick: list
     an exact evaluation at every step (a held leg-force map lost 2/3 of it)."""
     ratio = _free_energy_ratio(payload, com, kick)
     assert ratio == pytest.approx(1.0, abs=0.03)
-    assert ratio == pytest.approx(_free_energy_ratio(payload, com, kick, refresh=1), abs=2e-3)
+    # The held map is re-evaluated within 10 µm of leg motion, over which the
+    # legs' swing changes M⁻¹ by about Δρ/ρ = 2e-5: the energy left differs
+    # from an exact evaluation at every step by ~1e-4 (measured ≤ 5e-5; the
+    # held leg-force map of old lost 2/3 of it).
+    assert ratio == pytest.approx(_free_energy_ratio(payload, com, kick, refresh=1), abs=5e-4)
 
 
 def test_energy_is_conserved_without_damping_and_decays_with_it() -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 from pathlib import Path
 
 import numpy as np
@@ -114,9 +115,19 @@ def _glitch_stats(seed: int, n: int = 10_000) -> tuple[float, np.ndarray, np.nda
 
 def test_glitch_statistics() -> None:
     rate, errors, saturated = _glitch_stats(seed=3)
-    assert rate == pytest.approx(0.05, abs=0.01)  # §2.4.1: "about 5 %"
+    # §2.4.1: "about 5 %". A reading is wrong by more than 20 counts when it
+    # has a glitch or a saturated value (both far off at these ±60 N), so with
+    # probability 1 − (1 − glitch_rate)(1 − saturation_rate); over 10 000
+    # readings a binomial share is within 4σ = 4√(p(1 − p)/n) of it.
+    p = preset("shared_memory")
+    expected = 1.0 - (1.0 - p.glitch_rate) * (1.0 - p.saturation_rate)
+    assert rate == pytest.approx(expected, abs=4 * math.sqrt(expected * (1 - expected) / 10_000))
+    # Spread over all six: each sensor's share of the glitches is binomial
+    # with p = 1/6, within 4σ of a sixth.
     glitches = np.abs(errors) > 20
-    assert np.all(glitches.sum(axis=0) > 0.1 * glitches.sum() / 6)  # spread over all six
+    total = int(glitches.sum())
+    sigma = math.sqrt(total * (1 / 6) * (5 / 6))
+    assert np.all(np.abs(glitches.sum(axis=0) - total / 6) <= 4 * sigma), glitches.sum(axis=0)
     # Nothing is off by more than 30 counts except a saturated reading, and a
     # glitch is off by its configured 21-30 counts whatever the noise.
     assert np.all(np.abs(errors[~saturated]) <= 30)
@@ -603,6 +614,17 @@ def test_sliding_along_a_face_leans_the_force_by_atan_mu() -> None:
     info = contact.info
     assert info.sliding
     F = _measured_external_force(emu)  # ideal preset: exact readings
-    angle = np.arctan2(abs(F[0]), F[1])
-    assert angle == pytest.approx(np.arctan(mu), abs=0.01)
+    # The true force leans from the face normal by exactly atan μ while
+    # sliding; the readings see it plus the inertia force δ of the platform
+    # and legs (a static reading's only error here), which turns it by at
+    # most asin(‖δ‖/‖F‖).
+    true = info.force
+
+    def lean(force: np.ndarray) -> float:
+        return float(np.arccos(force @ info.normal / np.linalg.norm(force)))
+
+    assert lean(true) == pytest.approx(np.arctan(mu), abs=1e-9)
+    delta = float(np.linalg.norm(F - true))
+    assert delta <= 0.02  # [N], 0.4 % of the force: quasi-static (measured 7 mN)
+    assert lean(F) == pytest.approx(np.arctan(mu), abs=math.asin(delta / np.linalg.norm(true)))
     assert np.sign(F[0]) == -1.0  # friction on the platform opposes its +x motion

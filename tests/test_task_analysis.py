@@ -312,7 +312,9 @@ def test_circle_fit_of_an_arc(arc_deg: int) -> None:
     c = fit_circle(P)
     assert np.linalg.norm(c.center - centre) < 0.1 * MM
     assert c.radius == pytest.approx(r, rel=5e-3)
-    assert c.rms == pytest.approx(NOISE, rel=0.2)  # the radial part of the noise
+    # The radial part of isotropic noise has the noise's σ; an rms of n
+    # samples is within 4/√(2n) of σ (12 % for 600; measured within 2 %).
+    assert c.rms == pytest.approx(NOISE, rel=4 / math.sqrt(2 * len(P)))
 
 
 # ------------------------------------------------------------------ plots

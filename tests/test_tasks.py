@@ -187,7 +187,7 @@ def wood_run():
 
 @pytest.mark.slow
 def test_wood_is_followed_within_2_5_to_7_5_n_over_70_percent_of_its_contour(wood_run):
-    _, result, worst = wood_run
+    task, result, worst = wood_run
     stats = result.stats
     band = stats["bands"][0]
     print(f"wood, shared memory: {band['percent']:.1f} % in 2.5-7.5 N (report 70 %), "
@@ -196,8 +196,15 @@ def test_wood_is_followed_within_2_5_to_7_5_n_over_70_percent_of_its_contour(woo
           f"simulated in {result.wall_time:.1f} s")
     assert result.stop == "stop distance"
     assert (band["low_N"], band["high_N"]) == (2.5, 7.5) and band["percent"] >= 70.0
-    perimeter = wooden_block().perimeter
-    assert stats["contour_length_m"] == pytest.approx(perimeter, rel=0.1)
+    # The run stops when the raw traced path reaches the stop distance (once
+    # round, the block's perimeter); the statistics measure the same path
+    # smoothed (robust_length_weights), without the estimate's jitter, which
+    # the raw polyline counts as length (2-3 %), and with the 4 corners cut by
+    # 0.2 steps each: a little shorter (measured −3.2 %), longer only by the
+    # 0.5 mm approach before the first contact.
+    stop = task.params.stop_distance
+    assert stop == pytest.approx(wooden_block().perimeter)
+    assert 0.95 * stop <= stats["contour_length_m"] <= stop + 5e-4, stats["contour_length_m"]
     assert worst["speed"] <= 0.02 and worst["force"] <= 300.0
 
 
@@ -221,6 +228,11 @@ def test_friction_per_edge_is_found_within_0_05(wood_run):
         k = int(np.argmax(outline.edge_normals @ polygon.normals[est.edge]))
         truth = float(np.atleast_1d(outline.mu)[k]) if np.ndim(outline.mu) else float(outline.mu)
         print(f"edge {k}: μ = {est.mu:.3f} ({est.n_points} points), true {truth}")
+        # The sensors' bias along the face (half a count and the
+        # non-linearity per leg: 0.06 N at 5 N) turns the force by 0.012 rad,
+        # 0.013 in μ = tan θ; the stuck points of the first contact lean less
+        # than atan μ and pull that edge's mean down (measured −0.037 on it,
+        # within 0.007 on the others).
         assert est.mu == pytest.approx(truth, abs=0.05)
         checked += 1
     assert checked >= 4

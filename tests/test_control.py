@@ -167,9 +167,9 @@ def quantisation_bias(emu: Emulator, direction) -> float:
     """Largest deterministic error [N] of the force read along the unit
     ``direction``: half a count of rounding on each leg (when the preset
     quantises) and the gauges' non-linearity, through F = Σ f_i n_i."""
-    p = emu.params
-    per_leg = (p.force_count / 2 if p.quantize_forces else 0.0) \
-        + p.force_nonlinearity * p.force_full_scale
+    p, legs = emu.params, emu.geometry.legs
+    per_leg = (legs.force_count / 2 if p.quantize_forces else 0.0) \
+        + p.force_nonlinearity * legs.sensor_range
     n = gp.inverse_jacobian(G, emu.truth().pose)[:, :3]
     return float(np.abs(n @ np.asarray(direction, dtype=float)).sum()) * per_leg
 
@@ -583,7 +583,7 @@ def test_force_regulation_degrades_with_the_link_but_stays_stable():
         assert set(run_.status) == {"ok"} and run_.mode[-1] == "contact", preset
         normal = (0.0, 1.0, 0.0)
         bias = quantisation_bias(emu, normal)
-        noise = 4 * emu.params.force_noise * emu.params.force_count * float(np.abs(
+        noise = 4 * emu.params.force_noise * emu.geometry.legs.force_count * float(np.abs(
             gp.inverse_jacobian(G, emu.truth().pose)[:, 1]).sum())
         stiffness = contact_stiffness(run_.contact, normal)
         latency = p.limits.latency + emu.link_period
@@ -619,12 +619,10 @@ def spatial_scenario(preset: str, seed: int = 0):
     a search along −y, then F_d = 5 N along the measured normal while sliding
     along the insertion axis projected on the face at V_d = 1 mm/s."""
     emu = Emulator.from_preset(preset, seed=seed)
-    emu.set_force_calibration(*emu.true_force_calibration)
-    # The reading sampled when the emulator was built was converted with the
-    # uncalibrated table (5.5 N off vertically in shared_memory, which a
-    # spatial task, unlike a planar one, reads as a contact); a reset
-    # re-samples it with the calibration loaded.
-    emu.reset()
+    # Loading the table converts the readings from then on, the one sampled
+    # when the emulator was built included (before, it read 5.5 N off
+    # vertically in shared_memory, which a spatial task takes for a contact).
+    emu.set_force_calibration(emu.true_force_calibration)
     block = Outline(np.array([(-30.0, -20.0), (30.0, -20.0), (30.0, 20.0), (-30.0, 20.0)]) * 1e-3,
                     0.0, 0.03, MU, MU)
     contact = PlanarObjectContact(block, [0.0, -0.0222, Z0 + 0.015], k_n=2e4)
@@ -635,7 +633,7 @@ def spatial_scenario(preset: str, seed: int = 0):
         search_velocity=(0.0, -speed, 0.0), search_distance=0.01, friction_estimate=MU,
         glitch_rejection=True,
         limits={"period": emu.link_period,
-                "latency": 2 * emu.params.link_latency + 4 * emu.params.queue_service_period})
+                "latency": emu.order_latency})
     return emu, contact, controller
 
 
@@ -708,7 +706,7 @@ def test_spatial_mode_presses_along_the_measured_normal_and_slides_along_the_axi
     # ... regulated to F_d.
     n = normals.mean(axis=0)
     n /= np.linalg.norm(n)
-    count = emu.params.force_count
+    count = emu.geometry.legs.force_count
     n_legs = gp.inverse_jacobian(G, emu.truth().pose)[:, :3]
     noise = 4 * emu.params.force_noise * count
     bias = quantisation_bias(emu, n)
@@ -727,9 +725,10 @@ def test_spatial_mode_presses_along_the_measured_normal_and_slides_along_the_axi
     expected = loaded_velocity(emu, v_t * axis)
     velocity = np.polyfit(t[w], position[w], 1)[0]
     J = np.linalg.inv(gp.inverse_jacobian(G, emu.truth().pose))
-    dac = 0.5 * emu.params.velocity_resolution * float(np.linalg.norm(J[:3], axis=0).sum())
+    unit = emu.geometry.legs.velocity_unit if emu.params.quantize_velocity else 0.0
+    dac = 0.5 * unit * float(np.linalg.norm(J[:3], axis=0).sum())
     assert np.linalg.norm(velocity - expected) <= 0.005 * v_t + dac, (velocity, expected)
-    along = 0.5 * emu.params.velocity_resolution * float(np.abs(axis @ J[:3]).sum())
+    along = 0.5 * unit * float(np.abs(axis @ J[:3]).sum())
     assert abs((velocity - expected) @ axis) <= 0.005 * v_t + along, (velocity @ axis, v_t)
     print(f"{preset}: |F_c − N·n| ≤ {error.max():.3f} N (r ≤ {r.max():.3f} N, slip to "
           f"tangent ≤ {np.degrees(phi).max():.2f}°), F_c to the true normal ≤ "
@@ -1050,8 +1049,7 @@ def test_cartesian_position_control_reaches_its_target(preset):
     target = (0.01, -0.02, Z0 + 0.01, 0.05, 0.03, -0.02)
     controller = CartesianPositionController.from_params(
         target=target, limits={"period": emu.link_period,
-                               "latency": 2 * emu.params.link_latency
-                               + 4 * emu.params.queue_service_period})
+                               "latency": emu.order_latency})
     run(emu, controller, 15.0)
     true = emu.truth().pose
     goal = gp.pose_from_coordinates(target)
@@ -1069,8 +1067,7 @@ def test_joint_position_control_reaches_its_target(preset):
                                  G.nominal_pose.translation + (0.0, 0.01, 0.02)))
     controller = JointPositionController.from_params(
         target=tuple(goal), limits={"period": emu.link_period,
-                                    "latency": 2 * emu.params.link_latency
-                                    + 4 * emu.params.queue_service_period})
+                                    "latency": emu.order_latency})
     commands = run(emu, controller, 15.0)
     assert controller.reached
     assert np.abs(emu.truth().leg_lengths - goal).max() < 2e-4

@@ -122,6 +122,18 @@ class LegSpec(Params):
 
     # -- conversions, shared by the emulator and the robot link ----------------------
 
+    def length_counts(self, rho: Any) -> np.ndarray:
+        """Potentiometer counts (int64) of leg lengths ``rho`` [m]:
+        rint((ρ − ρ_min)/length_count), clipped to [0, length_count_max].
+
+        The one conversion of lengths to counts: the emulator's potentiometers
+        (:class:`~gauche_pin.hardware.sensors.LengthSensors`) and the position
+        orders, which the robot controller servoes on its own counts (the
+        emulator's order pipeline with ``quantize_lengths``, and the wire
+        protocol, where position orders are counts)."""
+        x = (np.asarray(rho, dtype=float) - self.stroke[0]) / self.length_count
+        return np.clip(np.rint(x), 0, self.length_count_max).astype(np.int64)
+
     def lengths_from_counts(self, counts: Any) -> np.ndarray:
         """Leg lengths [m] of potentiometer counts: ρ_min + counts·length_count."""
         return self.stroke[0] + np.asarray(counts) * self.length_count

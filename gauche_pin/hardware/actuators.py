@@ -6,7 +6,9 @@ An order goes through, in this order:
    stroke, flagged;
 2. **quantisation**: with ``quantize_velocity``, velocity orders are sent as
    integers of the velocity DAC, ``legs.velocity_unit`` (§2.3: "transmises
-   sous format entier");
+   sous format entier", ``legs.velocity_units``); with ``quantize_lengths``,
+   position orders are sent as potentiometer counts (``legs.length_counts``:
+   the robot controller servoes on its own counts);
 3. the **link**: it arrives ``link_latency`` later;
 4. the robot controller's **queue**: orders pile up and are taken one per
    ``queue_service_period`` ("empilage des ordres", §2.3), so a burst of
@@ -95,11 +97,20 @@ class OrderPipeline:
         return self._send(_Order("velocity", sent), v, saturated, step)
 
     def position(self, rho: Any, step: int) -> CommandStatus:
-        """Send a position order [m] at physics step ``step``."""
+        """Send a position order [m] at physics step ``step``.
+
+        The order is saturated to the stroke; with ``quantize_lengths`` it is
+        sent as potentiometer counts, the counts the robot controller servoes
+        on: the order is then ``legs.lengths_from_counts(legs.length_counts(ρ))``,
+        as over the wire protocol, where position orders are counts."""
         r = as_array(rho, "rho", (6,))
         lo, hi = self.geometry.stroke
         saturated = (r < lo) | (r > hi)
-        return self._send(_Order("position", np.clip(r, lo, hi)), r, saturated, step)
+        if self.params.quantize_lengths:
+            sent = self.legs.lengths_from_counts(self.legs.length_counts(r))
+        else:
+            sent = np.clip(r, lo, hi)
+        return self._send(_Order("position", sent), r, saturated, step)
 
     def _send(self, order: _Order, requested: np.ndarray, saturated: np.ndarray,
               step: int) -> CommandStatus:

@@ -15,8 +15,9 @@ What a :class:`Robot` is, seen from the workstation:
   :class:`ForceCalibration`, read with :attr:`Robot.force_calibration` and
   loaded with :meth:`Robot.set_force_calibration`;
 * **orders**: :meth:`Robot.command_velocity` (leg speeds, integer DAC units
-  on the wire) or :meth:`Robot.command_position` (leg lengths, tracked by
-  the robot controller's own joint servo); each returns a
+  on the wire) or :meth:`Robot.command_position` (leg lengths, potentiometer
+  counts on the wire, tracked by the robot controller's own joint servo on
+  its counts); each returns a
   :class:`CommandStatus`. An order is saturated to the jacks' limits
   (``geometry.legs``) whatever is asked;
 * **time**: :meth:`Robot.advance` lets time pass (simulated, or the wall

@@ -29,7 +29,9 @@ calibration is loaded).
 
 **Length sensors (§2.3).** Linear potentiometers over the stroke, on an ADC
 of ``legs.length_bits``: one count is ``legs.length_count``,
-(ρ_max − ρ_min)/4095 ≈ 61 µm for the main gauche.
+(ρ_max − ρ_min)/4095 ≈ 61 µm for the main gauche; counts are
+``legs.length_counts(ρ)``, rint((ρ − ρ_min)/length_count) clipped to the
+ADC's range.
 """
 
 from __future__ import annotations
@@ -124,18 +126,24 @@ class ForceSensors:
 
 
 class LengthSensors:
-    """The six potentiometer channels over the leg stroke."""
+    """The six potentiometer channels over the leg stroke.
+
+    Counts are ``legs.length_counts`` of the true lengths, converted back with
+    ``legs.lengths_from_counts``: the same two conversions as the robot link's
+    (:mod:`~gauche_pin.hardware.remote`), so that lengths read over the wire
+    equal the emulator's own, bit for bit.
+    """
 
     def __init__(self, params: EmulatorParams, legs: LegSpec) -> None:
         self.params = params
+        self.legs = legs
         self.lo, self.hi = legs.stroke
-        self.top = legs.length_count_max
-        self.step = legs.length_count  # [m] per count
 
     def read(self, lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(converted lengths [m], integer counts)."""
-        x = (lengths - self.lo) / self.step
-        counts = np.clip(np.rint(x), 0, self.top).astype(np.int64)
+        """(converted lengths [m], integer counts): with ``quantize_lengths``
+        the lengths of the counts, else the true lengths clipped to the
+        stroke."""
+        counts = self.legs.length_counts(lengths)
         if self.params.quantize_lengths:
-            return self.lo + counts * self.step, counts
+            return self.legs.lengths_from_counts(counts), counts
         return np.clip(lengths, self.lo, self.hi), counts

@@ -41,6 +41,7 @@ __all__ = [
     "SingularPoseError",
     "StrokeLimitError",
     "StrokeLimitFKError",
+    "TruthUnavailableError",
     "UnsafeMoveError",
     "ViewerClosedError",
 ]
@@ -362,6 +363,26 @@ class ProtocolError(GauchePinError, ValueError):
     def __init__(self, code: str, detail: str) -> None:
         GauchePinError.__init__(self, f"protocol error ({code}): {detail}", code=code,
                                 detail=detail)
+
+
+class TruthUnavailableError(GauchePinError, AttributeError):
+    """A robot was asked for a ground truth it does not offer (a remote robot
+    whose server withholds it).
+
+    An AttributeError: the robot lacks the truth as it would lack an
+    attribute, and ``isinstance(robot, SupportsTruth)``, which probes the
+    protocol's members with ``hasattr`` (Python 3.11), answers instead of
+    raising.
+
+    Attributes:
+        robot: which robot.
+        what: what was asked (``"truth"``, ``"true_force_calibration"``).
+    """
+
+    def __init__(self, robot: str = "", what: str = "truth") -> None:
+        where = f"{robot}: " if robot else ""
+        GauchePinError.__init__(self, f"{where}the robot offers no ground truth ({what})",
+                                robot=robot, what=what, name=what)
 
 
 class ViewerClosedError(GauchePinError, RuntimeError):

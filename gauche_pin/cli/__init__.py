@@ -9,7 +9,12 @@ Subcommands:
   (``controllers/*.toml``), headless, writing its log, figures and
   statistics, and printing a summary; ``--view`` shows it live in the
   browser (served on 127.0.0.1 only);
+  ``--robot tcp://HOST:PORT --token TOKEN`` runs it on a remote robot
+  instead of the task's emulator;
 * ``replay``: show a saved run (its output folder) in the browser;
+* ``serve``: serve an emulator (a task's, or a preset's) over the wire
+  protocol of ``docs/protocol.md``, on 127.0.0.1 only, printing its address
+  and token as one JSON line;
 * ``atlas``: map a quantity (stiffness, speed or load limit, force error,
   manipulability, ...) over two pose coordinates, as a PNG, an ``.npz`` of
   the values and a printed JSON summary of its extrema;
@@ -35,12 +40,12 @@ from collections.abc import Sequence
 
 from .. import __version__
 from ..errors import ForwardKinematicsError, GauchePinError
-from . import analysis, kinematics, runs
+from . import analysis, kinematics, runs, serve
 from ._common import GEOMETRIES, dumps
 
 __all__ = ["main"]
 
-_GROUPS = (kinematics, runs, analysis)
+_GROUPS = (kinematics, runs, serve, analysis)
 """The command groups, each a module with ``register(subparsers, common)``."""
 
 

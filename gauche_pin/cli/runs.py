@@ -1,4 +1,5 @@
-"""``gauche-pin run`` and ``replay``: the report's experiments, and saved runs in the browser."""
+"""``gauche-pin run`` and ``replay``: the report's experiments (on the task's emulator or a
+remote robot), and saved runs in the browser."""
 
 from __future__ import annotations
 
@@ -7,7 +8,36 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ..errors import ConfigurationError, MissingFileError
 from ._common import progress_bar
+
+
+def _token(args: argparse.Namespace) -> str:
+    """The remote robot's token, from ``--token`` or ``--token-file``."""
+    if (args.token is None) == (args.token_file is None):
+        raise ConfigurationError("a remote robot needs its token: give --token or "
+                                 "--token-file (one of them)", key="token")
+    if args.token is not None:
+        return str(args.token)
+    path = Path(args.token_file)
+    if not path.is_file():
+        raise MissingFileError(str(path), "token file")
+    return path.read_text(encoding="utf-8").strip()
+
+
+def _remote(args: argparse.Namespace) -> Any:
+    """The RemoteRobot of ``--robot``, or None (the task's own emulator)."""
+    if args.robot is None:
+        if args.token is not None or args.token_file is not None:
+            raise ConfigurationError("--token and --token-file go with --robot", key="token")
+        return None
+    if args.preset is not None or args.seed is not None:
+        raise ConfigurationError("--preset and --seed choose the task's own emulator; a "
+                                 "remote robot is the server's (gauche-pin serve --preset, "
+                                 "--seed)", key="robot")
+    from ..hardware.remote import RemoteRobot
+
+    return RemoteRobot(args.robot, token=_token(args))
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -26,22 +56,25 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if changes:
         task = task.replace(**changes)
     out = Path(args.out) if args.out else Path("runs") / task.name
+    robot = _remote(args)
     viewer = None
-    if args.view:
-        from ..viz import Viewer
-
-        viewer = Viewer.for_task(task)
-        print(f"viewer (this machine only): {viewer.url}", file=sys.stderr)
-        viewer.open()
-    progress = None if args.quiet else progress_bar(sys.stderr)
     try:
-        result = task.run(out=out, progress=progress, viewer=viewer)
+        if args.view:
+            from ..viz import Viewer
+
+            viewer = Viewer.for_task(task)
+            print(f"viewer (this machine only): {viewer.url}", file=sys.stderr)
+            viewer.open()
+        progress = None if args.quiet else progress_bar(sys.stderr)
+        result = task.run(robot=robot, out=out, progress=progress, viewer=viewer)
         print(task.summary(result))
         if viewer is not None:
             _serve_until_interrupted(viewer)
     finally:
         if viewer is not None:
             viewer.close()
+        if robot is not None:
+            robot.close()
     return 0
 
 
@@ -87,6 +120,11 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p.add_argument("--distance", type=float, help="override the stop distance [m]")
     p.add_argument("--max-time", type=float, help="override the time limit [s]")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--robot", metavar="tcp://HOST:PORT",
+                   help="run on a remote robot (e.g. gauche-pin serve) instead of the task's "
+                        "emulator")
+    p.add_argument("--token", help="the remote robot's token")
+    p.add_argument("--token-file", help="a file holding the remote robot's token")
     p.set_defaults(run=_cmd_run)
     p = sub.add_parser("replay", help="show a saved run in the browser")
     p.add_argument("folder", help="a run's output folder (its log.csv and run.json)")

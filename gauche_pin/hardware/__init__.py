@@ -12,7 +12,8 @@ interface loads no physics:
 * :class:`Emulator` -- the main gauche in simulation, with the real robot's
   faults (:class:`EmulatorParams`, :data:`PRESETS`, :func:`preset`);
 * :class:`RemoteRobot` -- a robot over the wire protocol of
-  ``docs/protocol.md``, e.g. an emulator served by ``gauche-pin serve``.
+  ``docs/protocol.md``, e.g. an emulator served by ``gauche-pin serve``
+  (:class:`RobotServer`).
 """
 
 from __future__ import annotations
@@ -22,8 +23,8 @@ from .interface import CommandStatus, ForceCalibration, Reading, Robot
 from .truth import SupportsTruth, TruthState, truth_of
 
 __all__ = ["PRESETS", "CommandStatus", "Emulator", "EmulatorParams", "ForceCalibration",
-           "Reading", "RemoteRobot", "Robot", "SupportsTruth", "TruthState", "preset",
-           "truth_of"]
+           "Reading", "RemoteRobot", "Robot", "RobotServer", "SupportsTruth", "TruthState",
+           "preset", "truth_of"]
 
 _HOME = {
     "Emulator": ".emulator",
@@ -31,6 +32,7 @@ _HOME = {
     "PRESETS": ".params",
     "preset": ".params",
     "RemoteRobot": ".remote",
+    "RobotServer": ".server",
 }
 
 

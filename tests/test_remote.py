@@ -138,7 +138,8 @@ def test_a_worked_frame_matches_the_documentation():
     (HEADER.pack(MAGIC, VERSION, Msg.HELLO, 1, MAX_PAYLOAD + 1), "length"),
     (encode_frame(Msg.HELLO, 1, b"{}")[:-1] + b"\0", "checksum"),
     (raw_frame(99, 1), "unknown_type"),
-])
+], ids=["short", "header only", "magic", "version", "extra byte", "oversized", "checksum",
+        "unknown type"])
 def test_each_frame_error_has_its_code(data, code):
     with pytest.raises(ProtocolError) as info:
         decode_frame(data)
@@ -163,7 +164,9 @@ def test_each_frame_error_has_its_code(data, code):
     (lambda: decode_json(b"\xff"), "json"),
     (lambda: geometry_from_dict({"name": "x"}), "json"),
     (lambda: truth_from_dict([]), "json"),
-])
+], ids=["sample size", "order size", "ack size", "advance size", "error size", "payload size",
+        "sequence", "int32", "truth request", "velocity", "negative count", "count",
+        "bad json", "not an object", "not utf-8", "geometry", "truth"])
 def test_each_payload_error_has_its_code(call, code):
     with pytest.raises(ProtocolError) as info:
         call()
@@ -404,6 +407,26 @@ def test_the_client_gets_typed_link_errors(server):
         RobotServer(emu, port=server.port)
 
 
+def test_a_lost_or_silent_robot_raises_link_errors():
+    emu = Emulator.from_preset("shared_memory", seed=3)
+    srv = RobotServer(emu).start()
+    robot = RemoteRobot(srv.address, srv.token)
+    srv.close()  # the robot goes away
+    with pytest.raises(LinkError) as info:
+        robot.advance(robot.link_period)
+    assert info.value.reason == "closed"
+    with pytest.raises(LinkError):
+        robot.read()
+    robot.close()  # nothing to send: closes without raising
+    assert robot.closed
+    with socket.create_server(("127.0.0.1", 0)) as silent:  # accepts, never answers
+        port = silent.getsockname()[1]
+        start = time.monotonic()
+        with pytest.raises(LinkTimeoutError) as timeout:
+            RemoteRobot(f"tcp://127.0.0.1:{port}", "token", timeout=0.3)
+        assert timeout.value.reason == "timeout" and time.monotonic() - start < 3.0
+
+
 def test_a_server_may_withhold_the_truth():
     emu = Emulator.from_preset("shared_memory", seed=2)
     with RobotServer(emu, truth=False) as srv, RemoteRobot(srv.address, srv.token) as robot:
@@ -557,12 +580,16 @@ class ServedProcess:
         self.stderr = self.stderr_path.open("w")
         self.proc = subprocess.Popen([*cmd, "serve", *args], stdout=subprocess.PIPE,
                                      stderr=self.stderr, text=True, cwd=ROOT)
-        with selectors.DefaultSelector() as sel:
-            sel.register(self.proc.stdout, selectors.EVENT_READ)  # type: ignore[arg-type]
-            if not sel.select(timeout=60.0):
-                raise RuntimeError("gauche-pin serve printed nothing within 60 s")
-        line = self.proc.stdout.readline()  # type: ignore[union-attr]
-        self.info = json.loads(line)
+        try:
+            with selectors.DefaultSelector() as sel:
+                sel.register(self.proc.stdout, selectors.EVENT_READ)  # type: ignore[arg-type]
+                if not sel.select(timeout=60.0):
+                    raise RuntimeError("gauche-pin serve printed nothing within 60 s")
+            line = self.proc.stdout.readline()  # type: ignore[union-attr]
+            self.info = json.loads(line)
+        except BaseException:
+            self.stop()
+            raise
 
     def stop(self) -> int:
         try:

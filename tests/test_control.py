@@ -4,6 +4,7 @@ the emulator (RR-1003 §2.2, Fig. 2.1, §4.5)."""
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import types
@@ -932,13 +933,21 @@ def test_a_single_glitched_reading_neither_makes_nor_breaks_contact():
     run(emu, controller, 3.0)
     good = emu.read()
     assert controller.mode == Mode.CONTACT
+    T = emu.link_period
     silent = Reading(good.t, good.leg_lengths, _holding_forces(controller, good),
                      good.leg_length_counts, good.leg_force_counts, good.force_saturated)
-    assert controller.update(silent).ok and controller.mode == Mode.CONTACT
-    assert controller.update(good).ok and controller.mode == Mode.CONTACT
-    controller.update(silent)
-    controller.update(silent)
-    assert controller.mode == Mode.LOST  # confirmed over two readings
+
+    def at(reading: Reading, k: int) -> Reading:  # the k-th next sample
+        return dataclasses.replace(reading, t=good.t + k * T)
+
+    assert controller.update(at(silent, 1)).ok and controller.mode == Mode.CONTACT
+    assert controller.update(at(good, 2)).ok and controller.mode == Mode.CONTACT
+    # A silent reading seen twice (the link had nothing newer) is one reading.
+    controller.update(at(silent, 3))
+    controller.update(at(silent, 3))
+    assert controller.mode == Mode.CONTACT
+    controller.update(at(silent, 4))
+    assert controller.mode == Mode.LOST  # confirmed over two fresh readings
 
 
 def _holding_forces(controller, reading) -> np.ndarray:

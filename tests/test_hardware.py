@@ -92,13 +92,13 @@ def test_length_adc() -> None:
     g = gp.main_gauche()
     p = preset("serial_link")
     sensors = LengthSensors(p, g.legs)
-    assert sensors.step == pytest.approx(0.25 / 4095)
+    step = g.legs.length_count
+    assert step == pytest.approx(0.25 / 4095)
     rho = np.array([0.35, 0.40, 0.45, 0.50, 0.55, 0.60])
     lengths, counts = sensors.read(rho)
     assert counts.tolist()[0] == 0 and counts.tolist()[-1] == 4095
-    assert np.abs(lengths - rho).max() <= sensors.step / 2 + 1e-15
-    np.testing.assert_allclose(np.diff(sensors.read(0.45 + np.arange(6) * sensors.step)[0]),
-                               sensors.step)
+    assert np.abs(lengths - rho).max() <= step / 2 + 1e-15
+    np.testing.assert_allclose(np.diff(sensors.read(0.45 + np.arange(6) * step)[0]), step)
 
 
 # -- glitches (§2.4.1) -----------------------------------------------------------

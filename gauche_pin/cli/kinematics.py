@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from typing import Any
 
 from .. import __version__
@@ -26,13 +27,20 @@ def _cmd_info(geometry: Geometry, args: argparse.Namespace) -> dict[str, Any]:
         "nominal_leg_lengths": (rho / u.length).tolist(),
         "stroke": [s / u.length for s in geometry.stroke],
         "damper_stiffness": geometry.damper_stiffness,
+        "legs": _legs_json(geometry),
     }
     if not args.json:
         lu = u.names[0]
+        legs = geometry.legs
         lines = [
             f"gauche_pin {__version__}: {geometry.name} ({geometry.family.upper()})",
             f"  damper stiffness k = {geometry.damper_stiffness:g} N/m",
             f"  stroke (every leg) = [{out['stroke'][0]:.4g}, {out['stroke'][1]:.4g}] {lu}",
+            f"  jacks: {legs.max_speed:g} m/s, {legs.max_force:g} N; force sensors ±"
+            f"{legs.sensor_range:g} N on {legs.force_bits} bits ({legs.force_count:.4g} N a "
+            f"count); potentiometers {legs.length_bits} bits ({legs.length_count * 1e6:.3g} µm "
+            f"a count); velocity DAC {legs.velocity_bits} bits ({legs.velocity_unit * 1e6:.3g} "
+            "µm/s a unit)",
             "  nominal pose: C at ({:.4g}, {:.4g}, {:.4g}) ".format(
                 *out["nominal_pose"]["position"]) + lu,
             f"  leg  A_i (base frame) [{lu}]              b_i (platform frame) [{lu}]"
@@ -46,6 +54,14 @@ def _cmd_info(geometry: Geometry, args: argparse.Namespace) -> dict[str, Any]:
             )
         print("\n".join(lines))
         return {}
+    return out
+
+
+def _legs_json(geometry: Geometry) -> dict[str, Any]:
+    """The legs' hardware (``geometry.legs``) as JSON, SI units."""
+    legs = geometry.legs
+    out: dict[str, Any] = {f.name: getattr(legs, f.name) for f in dataclasses.fields(legs)}
+    out["stroke"] = list(legs.stroke)
     return out
 
 

@@ -75,9 +75,10 @@ class HybridForceParams(CycleParams):
             orthogonally to F_c (world axes).
         contact_threshold: ‖F_c‖ [N] above which contact is made.
         lost_threshold: ‖F_c‖ [N] under which contact is lost.
-        confirm_cycles: consecutive cycles a threshold must be crossed for
-            before the mode changes (one glitched reading cannot make or
-            break a contact); meanwhile the current mode's law goes on.
+        confirm_cycles: consecutive fresh readings a threshold must be
+            crossed on before the mode changes (one glitched reading cannot
+            make or break a contact, nor one reading seen twice); meanwhile
+            the current mode's law goes on.
         search_velocity: initial search velocity of C, world axes [m/s];
             zeros start in contact mode.
         search_distance: guard distance of the search [m].
@@ -223,6 +224,7 @@ class HybridForceController(QPController):
         self._normal = (0.0, 0.0, 0.0)
         self._tangent: tuple[float, float, float] | None = None
         self._streak = 0
+        self._streak_t = math.nan  # the sample time last counted
         self.since = 0.0
         self.origin = np.zeros(3)
 
@@ -295,7 +297,7 @@ class HybridForceController(QPController):
         v: np.ndarray | None = None
         for _ in range(2):  # at most one mode change per cycle
             if self.mode == Mode.SEARCH:
-                if self._confirmed(magnitude >= p.contact_threshold):
+                if self._confirmed(magnitude >= p.contact_threshold, reading.t):
                     self._enter(Mode.CONTACT, reading.t, position)
                     continue
                 if self.search_origin is None:
@@ -306,7 +308,7 @@ class HybridForceController(QPController):
                 v = self.search_velocity
             elif self.mode == Mode.CONTACT:
                 weak = magnitude < p.lost_threshold
-                if self._confirmed(weak):
+                if self._confirmed(weak, reading.t):
                     self._enter(Mode.LOST, reading.t, position)
                     continue
                 direction = None
@@ -317,7 +319,7 @@ class HybridForceController(QPController):
                 v_n, v_t = self._law(F, magnitude, direction)
                 v = v_n + v_t
             else:  # LOST
-                if self._confirmed(magnitude >= p.contact_threshold):
+                if self._confirmed(magnitude >= p.contact_threshold, reading.t):
                     self._enter(Mode.CONTACT, reading.t, position)
                     continue
                 hook = self.on_lost_contact
@@ -335,9 +337,15 @@ class HybridForceController(QPController):
         # Step 7, ρ̇ = J⁻¹·(V_n + V_t): the leg-speed QP.
         return self.command(reading, pose, forces, twist, wrench, F, glitches, t0, v_n, v_t)
 
-    def _confirmed(self, crossed: bool) -> bool:
-        """Count the consecutive cycles a mode-change condition holds."""
-        self._streak = self._streak + 1 if crossed else 0
+    def _confirmed(self, crossed: bool, t: float) -> bool:
+        """Count the consecutive fresh readings (sampled at ``t`` [s]) on which
+        a mode-change condition holds: a reading seen again (the link had no
+        newer one) counts once."""
+        if not crossed:
+            self._streak = 0
+        elif t != self._streak_t:
+            self._streak += 1
+            self._streak_t = t
         return self._streak >= self.params.confirm_cycles
 
     def _enter(self, mode: Mode, t: float | None = None, position: np.ndarray | None = None

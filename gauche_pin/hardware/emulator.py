@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import dataclasses
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, Literal
 
@@ -184,8 +185,17 @@ class Emulator(Robot):
         return out
 
     def read(self) -> Reading:
+        """The newest sample that crossed the link, its force counts converted
+        with the calibration table loaded now (the workstation converts what
+        it reads, §2.4.2)."""
         if self._closed:
             self._check_open()
+        table = self.forces.calibration
+        if table is not self._reading_table:
+            forces = table.convert(self._reading_used)
+            forces.flags.writeable = False
+            self._reading = dataclasses.replace(self._reading, leg_forces=forces)
+            self._reading_table = table
         return self._reading
 
     def command_velocity(self, rho_dot: Any) -> CommandStatus:
@@ -203,8 +213,9 @@ class Emulator(Robot):
         return self.forces.calibration
 
     def set_force_calibration(self, calibration: ForceCalibration) -> None:
-        """Convert force counts with ``calibration`` from the next sample on
-        (f = gains·mes + offsets, §2.4.2)."""
+        """Convert force counts with ``calibration`` from now on (f =
+        gains·mes + offsets, §2.4.2): every sample read from now, the newest
+        one included."""
         if not isinstance(calibration, ForceCalibration):
             raise ConfigurationError(f"calibration must be a ForceCalibration, got "
                                      f"{calibration!r}", key="calibration")
@@ -249,8 +260,10 @@ class Emulator(Robot):
         self._step = 0
         self._stalled_seen = np.zeros(6, dtype=bool)
         self._slipped_seen = np.zeros(6, dtype=bool)
-        self._pending: collections.deque[tuple[int, Reading]] = collections.deque()
-        self._reading = self._sample()
+        # (step readable at, the sample, its counts as converted, the table)
+        self._pending: collections.deque[tuple[int, Reading, np.ndarray, ForceCalibration]] = \
+            collections.deque()
+        self._reading, self._reading_used, self._reading_table = self._sample()
 
     # -- emulator-only API --------------------------------------------------
 
@@ -341,10 +354,15 @@ class Emulator(Robot):
 
     # -- internals ----------------------------------------------------------
 
-    def _sample(self) -> Reading:
+    def _sample(self) -> tuple[Reading, np.ndarray, ForceCalibration]:
+        """A sample now: the Reading (forces converted with the current
+        table), the counts it converted (unrounded without
+        ``quantize_forces``) and that table."""
         dyn = self.dynamics
         lengths, length_counts = self.lengths.read(dyn.rho)
-        forces, force_counts, saturated = self.forces.read(dyn.leg_forces)
+        used, force_counts, saturated = self.forces.sample(dyn.leg_forces)
+        table = self.forces.calibration
+        forces = table.convert(used)
         stalled, slipped = self._stalled_seen, self._slipped_seen
         if stalled.any() or slipped.any():
             self._stalled_seen = np.zeros(6, dtype=bool)
@@ -354,7 +372,7 @@ class Emulator(Robot):
         arrays = (lengths, forces, length_counts, force_counts, saturated, stalled, slipped)
         for array in arrays:
             array.flags.writeable = False
-        return Reading(self.time, *arrays)
+        return Reading(self.time, *arrays), used, table
 
     def _physics_step(self) -> None:
         dyn = self.dynamics
@@ -376,10 +394,10 @@ class Emulator(Robot):
             self._slipped_seen |= dyn.force_limited
         self._step = step = step + 1
         if step % self._period_steps == 0:
-            self._pending.append((step + self._latency_steps, self._sample()))
+            self._pending.append((step + self._latency_steps, *self._sample()))
         pending = self._pending
         while pending and pending[0][0] <= step:
-            self._reading = pending.popleft()[1]
+            _, self._reading, self._reading_used, self._reading_table = pending.popleft()
         if self._subscribers:
             truth = None
             for callback, every in self._subscribers:

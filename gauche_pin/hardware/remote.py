@@ -11,10 +11,8 @@ integers; the workstation converts them, as the report's did (§2.3-2.4):
 * forces: the workstation's own calibration table (:class:`ForceCalibration`,
   nominal until :meth:`RemoteRobot.set_force_calibration` loads one; the
   table is local, nothing is sent), f = gains·counts + offsets [N]. A
-  sample is converted with the table in force when it was taken: the newest
-  loaded at a robot time before the sample's, as the emulator converts its
-  samples when it takes them (a sample still in flight when a table is
-  loaded, or read again, keeps the table of its time);
+  sample is converted with the table loaded when it is read, as the
+  emulator converts its samples;
 * force saturation: a count at an ADC limit (or the robot's own flag);
 * time: ticks × the tick period announced in the WELCOME [s];
 * velocity orders: ``legs.velocity_units`` (saturated to ±max_speed, then
@@ -41,6 +39,7 @@ ends must be on one machine for the sample ages).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 from typing import Any
@@ -76,7 +75,6 @@ from .truth import SupportsTruth, TruthState
 
 __all__ = ["RemoteRobot"]
 
-_TABLES = 8  # calibration tables kept for the samples in flight
 
 
 class RemoteRobot(Robot, SupportsTruth):
@@ -111,7 +109,8 @@ class RemoteRobot(Robot, SupportsTruth):
         self._timeout = float(timeout)
         self._state = threading.Lock()
         self._geometry: Geometry | None = None
-        self._tables: list[tuple[int, ForceCalibration]] = []  # (tick loaded, table)
+        self._table: ForceCalibration | None = None  # the workstation's
+        self._reading_table: ForceCalibration | None = None  # the newest reading's
         self._tick = 0
         self._reading: Reading | None = None
         self._lost = 0
@@ -164,20 +163,19 @@ class RemoteRobot(Robot, SupportsTruth):
         self._order_latency = float(w["order_latency"])
         self._has_truth: bool = w["truth"]
         self._server: dict[str, Any] = w["robot"]
-        self._tables = [(-1, ForceCalibration.nominal(robot_geometry.legs))]
+        self._table = ForceCalibration.nominal(robot_geometry.legs)
         self._geometry = robot_geometry if geometry is None else geometry
 
     # -- samples --------------------------------------------------------------------
 
     def _on_sample(self, s: Sample, arrival_ns: int, seq: int) -> None:
         """Convert a SAMPLE to a Reading (the receiver thread)."""
-        if self._geometry is None or not self._tables:
+        if self._geometry is None or self._table is None:
             return  # before the WELCOME: a server would not send one
         legs = self._geometry.legs
         lo, hi = legs.force_count_range
         counts = s.force_counts
-        tables = self._tables
-        table = next((t for tick, t in reversed(tables) if tick < s.sample_tick), tables[0][1])
+        table = self._table
         arrays = (legs.lengths_from_counts(s.length_counts),
                   table.convert(counts.astype(float)), s.length_counts, counts,
                   (counts <= lo) | (counts >= hi) | s.saturated, s.stalled, s.slipped)
@@ -186,7 +184,7 @@ class RemoteRobot(Robot, SupportsTruth):
         reading = Reading(s.sample_tick * self._tick_period, *arrays)
         with self._state:
             if s.tick >= self._tick or self._reading is None:
-                self._tick, self._reading = s.tick, reading
+                self._tick, self._reading, self._reading_table = s.tick, reading, table
         if seq == 0:
             self._sample_ages.add(arrival_ns - s.sent_ns)
 
@@ -222,9 +220,18 @@ class RemoteRobot(Robot, SupportsTruth):
         return out
 
     def read(self) -> Reading:
+        """The newest sample, its force counts converted with the table
+        loaded now."""
         self._check_open()
         self._link.raise_failure()
-        return self._reading  # type: ignore[return-value]
+        with self._state:
+            reading, table = self._reading, self._table
+            if reading is not None and table is not self._reading_table:
+                forces = table.convert(reading.leg_force_counts.astype(float))  # type: ignore[union-attr]
+                forces.flags.writeable = False
+                reading = self._reading = dataclasses.replace(reading, leg_forces=forces)
+                self._reading_table = table
+        return reading  # type: ignore[return-value]
 
     def command_velocity(self, rho_dot: Any) -> CommandStatus:
         self._check_open()
@@ -282,17 +289,17 @@ class RemoteRobot(Robot, SupportsTruth):
 
     @property
     def force_calibration(self) -> ForceCalibration:
-        return self._tables[-1][1]
+        return self._table  # type: ignore[return-value]
 
     def set_force_calibration(self, calibration: ForceCalibration) -> None:
-        """Convert force counts with ``calibration`` from the next sample
-        taken on (the workstation's table: nothing is sent)."""
+        """Convert force counts with ``calibration`` from now on, the newest
+        sample included (the workstation's table: nothing is sent)."""
         self._check_open()
         if not isinstance(calibration, ForceCalibration):
             raise ConfigurationError(f"calibration must be a ForceCalibration, got "
                                      f"{calibration!r}", key="calibration")
-        with self._state:  # the tables a sample still to arrive may need, and this one
-            self._tables = [*self._tables[-_TABLES:], (self._tick, calibration)]
+        with self._state:
+            self._table = calibration
 
     # -- ground truth ---------------------------------------------------------------
 

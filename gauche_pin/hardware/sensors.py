@@ -113,15 +113,19 @@ class ForceSensors:
         """Forces [N] the robot reports for counts ``mes`` (its calibration)."""
         return self.calibration.convert(mes)
 
-    def read(self, forces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(converted forces [N], integer counts, saturated mask) of one reading.
-
-        With ``quantize_forces`` off, the converted values use the unrounded
-        counts (so the ideal preset reports the exact forces).
-        """
+    def sample(self, forces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(the counts to convert, integer counts, saturated mask) of one
+        reading. With ``quantize_forces`` off, the counts to convert are the
+        unrounded ones (so the ideal preset reports the exact forces)."""
         mes, counts = self.counts(forces)
         used = counts.astype(float) if self.params.quantize_forces else mes
         saturated = (counts <= self.lo) | (counts >= self.hi)
+        return used, counts, saturated
+
+    def read(self, forces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(converted forces [N], integer counts, saturated mask) of one
+        reading, converted with the current calibration (see :meth:`sample`)."""
+        used, counts, saturated = self.sample(forces)
         return self.convert(used), counts, saturated
 
 

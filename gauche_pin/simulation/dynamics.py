@@ -93,6 +93,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._checks import as_array, as_scalar, split_pose
+from .._config import Params, param
 from ..errors import ConfigurationError, SimulationDivergedError, StrokeLimitError
 from ..geometry import Geometry
 from ..model.closed_loop import ClosedLoopModel, build_model
@@ -116,7 +117,7 @@ the workspace, and contacts stiffen the platform further)."""
 
 
 @dataclasses.dataclass(frozen=True)
-class DynamicsParams:
+class DynamicsParams(Params):
     """Parameters of the physics.
 
     Attributes:
@@ -139,27 +140,11 @@ class DynamicsParams:
             than this since the last evaluation [m]; 0 evaluates every step.
     """
 
-    dt: float = 1e-3
-    damper_damping: float = 100.0
+    dt: float = param(1e-3, unit="s", gt=0.0)
+    damper_damping: float = param(100.0, unit="N·s/m", ge=0.0)
     masses: MassProperties = dataclasses.field(default_factory=MassProperties)
-    operator_refresh: int = 20
-    refresh_distance: float = 1e-5
-
-    def __post_init__(self) -> None:
-        dt = as_scalar(self.dt, "dt")
-        if dt <= 0.0:
-            raise ConfigurationError(f"dt must be > 0, got {dt!r}", key="dt")
-        n = self.operator_refresh
-        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-            raise ConfigurationError(f"operator_refresh must be an integer ≥ 1, got {n!r}",
-                                     key="operator_refresh")
-        if as_scalar(self.refresh_distance, "refresh_distance") < 0.0:
-            raise ConfigurationError(f"refresh_distance must be ≥ 0 m, got "
-                                     f"{self.refresh_distance!r}", key="refresh_distance")
-        c = as_scalar(self.damper_damping, "damper_damping")
-        if c < 0.0:
-            raise ConfigurationError(f"damper_damping must be ≥ 0 N·s/m, got {c!r}",
-                                     key="damper_damping")
+    operator_refresh: int = param(20, ge=1)
+    refresh_distance: float = param(1e-5, unit="m", ge=0.0)
 
 
 class PlatformDynamics:

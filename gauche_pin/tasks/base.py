@@ -272,14 +272,19 @@ class Task(abc.ABC):
         """The run's summary for a terminal: the robot, why it stopped, the
         times, the task's own :meth:`details`, and the files written."""
         robot = result.log.metadata.get("robot", {})
-        what = robot.get("robot", "robot") if isinstance(robot, dict) else "robot"
-        if isinstance(robot, dict) and "preset" in robot:
-            what = f"{robot['preset']} link, seed {robot.get('seed')}"
-        lines = [f"{self.name}: {self.kind}, {what}",
+        robot = robot if isinstance(robot, dict) else {}
+        lines = [f"{self.name}: {self.kind}, {_robot_words(robot)}",
                  f"  stopped on: {result.stop}",
                  f"  ran {result.sim_time:.1f} s of robot time in {result.wall_time:.1f} s of "
-                 f"wall time ({result.real_time_factor:.1f}× real time)",
-                 *self.details(result)]
+                 f"wall time ({result.real_time_factor:.1f}× real time)"]
+        latency = robot.get("link_latency_ms")
+        if isinstance(latency, dict):
+            trip, age = latency.get("order_round_trip", {}), latency.get("sample_age", {})
+            lines.append(f"  link latency: order round trip {trip.get('median_ms', math.nan):.3g}"
+                         f" ms (p95 {trip.get('p95_ms', math.nan):.3g} ms), sample age "
+                         f"{age.get('median_ms', math.nan):.3g} ms (p95 "
+                         f"{age.get('p95_ms', math.nan):.3g} ms)")
+        lines += self.details(result)
         if result.files:
             folder = result.files[0].parent
             lines.append(f"  written to {folder}/: " + ", ".join(p.name for p in result.files))
@@ -289,6 +294,17 @@ class Task(abc.ABC):
         """The task's own summary lines (its statistics, with the report's
         figures beside ours where known)."""
         return []
+
+
+def _robot_words(robot: dict[str, Any]) -> str:
+    """A robot's :meth:`~gauche_pin.hardware.Robot.describe` in words."""
+    if "preset" in robot:
+        return f"{robot['preset']} link, seed {robot.get('seed')}"
+    if robot.get("robot") == "remote":
+        server = robot.get("server")
+        behind = f" serving {_robot_words(server)}" if isinstance(server, dict) else ""
+        return f"remote robot {robot.get('address')} ({robot.get('mode')}){behind}"
+    return str(robot.get("robot", "robot"))
 
 
 def load_task(path: str | Path) -> Task:

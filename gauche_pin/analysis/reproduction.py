@@ -338,7 +338,8 @@ def load_checks(g: Geometry) -> list[Check]:
     """§2.4.4: the largest loads at C for the 30 daN sensors."""
     out: list[Check] = []
     grid = ((-0.08, 0.08), (-0.08, 0.08))
-    note = "|leg force| ≤ 300 N, a pure force at C, over linspace(−8, 8, 20)² cm"
+    note = (f"|leg force| ≤ {g.legs.sensor_range:g} N, a pure force at C, over "
+            "linspace(−8, 8, 20)² cm")
     Fx = atlas(g, "F_x", ("x", "y"), grid, n=20)
     Fy = atlas(g, "F_y", ("x", "y"), grid, n=20)
     Fz = atlas(g, "F_z", ("x", "y"), grid, n=20)
@@ -347,9 +348,10 @@ def load_checks(g: Geometry) -> list[Check]:
     out.append(Check("§2.4.4", "F_y: \"the same\" (smallest)", 100.0, Fy.minimum().value,
                      "N", 0.1, note, kind="claim"))
     F0 = max_load(g, g.nominal_pose)
-    out.append(Check("§2.4.4", "F_z at nominal: \"six times the leg limit\"", 6.0 * 300.0,
+    limit = g.legs.sensor_range  # "the leg limit": the 30 daN sensors
+    out.append(Check("§2.4.4", "F_z at nominal: \"six times the leg limit\"", 6.0 * limit,
                      float(F0[2]), "N", 0.02, "at the nominal pose", kind="claim"))
-    out.append(Check("§2.4.4", "F_z over the grid: \"down to once the leg limit\"", 300.0,
+    out.append(Check("§2.4.4", "F_z over the grid: \"down to once the leg limit\"", limit,
                      Fz.minimum().value, "N", 0.2, note, kind="claim"))
     disc = _disc_extrema(g, 0.01)
     out.append(Check("§2.4.4", "F_z within 1 cm of nominal: \"< 1300 N\"", 1300.0,

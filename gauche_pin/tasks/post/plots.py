@@ -83,7 +83,7 @@ def plot_force(log: RunLog, folder: str | Path, *, band: tuple[float, float] = R
 def plot_filtered_contour(log: RunLog, folder: str | Path, *, window: float = 1e-3,
                           name: str = "fig_2_18_filtered_contour.png") -> Path:
     """Fig. 2.18: the contact points and the contour filtered over ``window``
-    [m] of arc length (:func:`~gauche_pin.tasks.stats.filtered_contour`)."""
+    [m] of arc length (:func:`~gauche_pin.tasks.post.stats.filtered_contour`)."""
     raw = log.stack("u", "v")[contact_mask(log)]
     smooth = filtered_contour(log, window)
     fig, (ax,) = _figure(1)
@@ -100,7 +100,7 @@ def plot_force_band(log: RunLog, folder: str | Path, *,
                     name: str = "fig_2_22_force_band.png") -> Path:
     """Fig. 2.22: the contour with the parts followed at a force within
     ``band`` [N] highlighted (each sample owns the half segments at its
-    sides); the share in the title is :func:`~gauche_pin.tasks.stats.contour_stats`'s,
+    sides); the share in the title is :func:`~gauche_pin.tasks.post.stats.contour_stats`'s,
     measured through the trace's jitter."""
     P = log.stack("u", "v")
     force = log["force"]

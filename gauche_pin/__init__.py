@@ -56,7 +56,7 @@ __version__ = "0.1.0"
 
 # The Pinocchio closed-loop model (``gauche_pin.model``) and the other
 # sub-packages are imported on first use.
-__getattr__, _dir = lazy_attributes(__name__, {"model": ".model"}, ["model"])
+__getattr__ = lazy_attributes(__name__, {"model": ".model"}, ["model"])[0]
 
 __all__ = [
     "MAIN_GAUCHE_LEGS",

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigurationError, MissingFileError
+from ..hardware.params import PRESETS
 from ._common import progress_bar
 
 
@@ -114,7 +115,7 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p.add_argument("--out", help="output folder (default runs/<name>)")
     p.add_argument("--view", action="store_true",
                    help="show the run in the browser (a local meshcat viewer)")
-    p.add_argument("--preset", choices=["ideal", "shared_memory", "serial_link"],
+    p.add_argument("--preset", choices=list(PRESETS),
                    help="override the task's link preset")
     p.add_argument("--seed", type=int, help="override the task's seed")
     p.add_argument("--distance", type=float, help="override the stop distance [m]")

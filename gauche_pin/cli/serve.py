@@ -20,8 +20,7 @@ import threading
 from typing import Any
 
 from ..errors import ConfigurationError
-
-_PRESETS = ["ideal", "shared_memory", "serial_link"]
+from ..hardware.params import PRESETS
 
 
 def _emulator(args: argparse.Namespace) -> Any:
@@ -74,7 +73,7 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p = sub.add_parser("serve", help="serve an emulator over the wire protocol (127.0.0.1)")
     p.add_argument("--task", help="build the emulator of this task file (its preset, seed, "
                                   "overrides and scene)")
-    p.add_argument("--preset", choices=_PRESETS,
+    p.add_argument("--preset", choices=list(PRESETS),
                    help="the emulator's preset (default the task's, else shared_memory)")
     p.add_argument("--seed", type=int, help="the emulator's seed (default the task's, else 0)")
     p.add_argument("--mode", choices=["lockstep", "free"], default="lockstep",

@@ -460,7 +460,7 @@ BAD_INPUT = {
     "advance(True)": (lambda: _ideal.advance(True), "duration", ["True", "number"]),
     "subscribe(3)": (lambda: _ideal.subscribe(3), "callback", ["3", "callable"]),
     "subscribe(every=-1)": (lambda: _ideal.subscribe(print, every=-1.0), "every",
-                            ["-1.0", "multiple"]),
+                            ["-1.0", "≥ 0 s"]),
     "subscribe(every=0)": (lambda: _ideal.subscribe(print, every=0.0), "every",
                            ["0.0", "multiple ≥ 1"]),
     "subscribe(every=1.5 ms)": (lambda: _ideal.subscribe(print, every=0.0015), "every",
@@ -647,3 +647,27 @@ def test_sliding_along_a_face_leans_the_force_by_atan_mu() -> None:
     assert delta <= 0.02  # [N], 0.4 % of the force: quasi-static (measured 7 mN)
     assert lean(F) == pytest.approx(np.arctan(mu), abs=math.asin(delta / np.linalg.norm(true)))
     assert np.sign(F[0]) == -1.0  # friction on the platform opposes its +x motion
+
+
+def test_advance_carries_the_remainder_of_a_duration() -> None:
+    """No requested time vanishes: the physics makes whole 1 ms steps and the
+    rest of a duration is carried into the next advance."""
+    emu = Emulator.from_preset("ideal")
+    for _ in range(3):
+        emu.advance(0.0004)
+    assert emu.time == pytest.approx(0.001)  # 1.2 ms asked: one step, 0.2 ms carried
+    emu.advance(0.0123)
+    assert emu.time == pytest.approx(0.013)  # 13.5 ms asked in all: 13 steps
+    emu.advance(0.0005)
+    assert emu.time == pytest.approx(0.014)
+    total = 0.0
+    rng = np.random.default_rng(3)
+    for d in rng.uniform(0.0, 0.01, 400):
+        emu.advance(float(d))
+        total += float(d)
+        assert 0.0 <= (0.014 + total) - emu.time < emu.params.physics_dt + 1e-12
+    emu.restart()
+    emu.advance(0.0004)
+    assert emu.time == 0.0  # the restart forgot what was carried
+    emu.advance(0.0006)
+    assert emu.time == pytest.approx(0.001)

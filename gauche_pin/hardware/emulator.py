@@ -50,7 +50,6 @@ from typing import Any, Literal
 import numpy as np
 import pinocchio as pin
 
-from .._checks import as_scalar
 from ..errors import ConfigurationError
 from ..families import main_gauche
 from ..geometry import Geometry
@@ -58,6 +57,7 @@ from ..simulation.contact import Contact
 from ..simulation.dynamics import DynamicsParams, PlatformDynamics
 from ..simulation.scene import Scene
 from .actuators import OrderPipeline
+from .clock import StepClock, seconds
 from .interface import CommandStatus, ForceCalibration, Reading, Robot
 from .params import EmulatorParams, check_against_legs, preset
 from .sensors import ForceSensors, LengthSensors
@@ -129,6 +129,7 @@ class Emulator(Robot):
             raise ConfigurationError(f"calibration must be 'nominal', 'exact' or a "
                                      f"ForceCalibration, got {calibration!r}", key="calibration")
         self._subscribers: list[tuple[Callable[[TruthState], None], int]] = []
+        self._clock = StepClock(params.physics_dt)
         self._period_steps = max(1, round(params.link_period / params.physics_dt))
         self._latency_steps = round(params.link_latency / params.physics_dt)
         self.restart()
@@ -222,7 +223,9 @@ class Emulator(Robot):
         self.forces.calibration = calibration
 
     def advance(self, duration: float) -> None:
-        """Let ``duration`` [s] pass, rounded to whole physics steps.
+        """Let ``duration`` [s] pass: the whole physics steps it holds, the
+        remainder carried into the next call (three ``advance(0.0004)`` on
+        the 1 ms step make one step; see :class:`~.clock.StepClock`).
 
         Raises:
             ConfigurationError: not a number, or negative.
@@ -231,11 +234,7 @@ class Emulator(Robot):
                 docstring).
         """
         self._check_open()
-        d = _seconds(duration, "duration")
-        if d < 0.0:
-            raise ConfigurationError(f"duration must be ≥ 0 s, got {d!r}", key="duration")
-        target = round((self._step * self.params.physics_dt + d) / self.params.physics_dt)
-        while self._step < target:
+        for _ in range(self._clock.steps(seconds(duration))):
             self._physics_step()
 
     def restart(self, pose: Any = None, seed: int | None = None) -> None:
@@ -258,6 +257,7 @@ class Emulator(Robot):
         for contact in self._contacts:
             contact.reset()
         self._step = 0
+        self._clock.reset()
         self._stalled_seen = np.zeros(6, dtype=bool)
         self._slipped_seen = np.zeros(6, dtype=bool)
         # (step readable at, the sample, its counts as converted, the table)
@@ -317,7 +317,7 @@ class Emulator(Robot):
             raise ConfigurationError(f"callback must be callable, got {callback!r}",
                                      key="callback")
         dt = self.params.physics_dt
-        period = self.link_period if every is None else _seconds(every, "every")
+        period = self.link_period if every is None else seconds(every, "every")
         steps = round(period / dt)
         if steps < 1 or abs(period - steps * dt) > 1e-9:
             raise ConfigurationError(
@@ -414,13 +414,6 @@ def _seed(seed: Any) -> int:
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise ConfigurationError(f"seed must be an integer ≥ 0, got {seed!r}", key="seed")
     return int(seed)
-
-
-def _seconds(value: Any, key: str) -> float:
-    """A duration [s]: a real number (not a string, a bool or an array)."""
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise ConfigurationError(f"{key} must be a number of seconds, got {value!r}", key=key)
-    return as_scalar(value, key)
 
 
 @contextlib.contextmanager

@@ -51,11 +51,11 @@ from ..errors import (
     ConfigurationError,
     LinkError,
     LinkTimeoutError,
-    NonFiniteError,
     TruthUnavailableError,
 )
 from ..errors import ProtocolError as _ProtocolError
 from ..geometry import Geometry
+from .clock import StepClock, seconds
 from .descriptions import geometry_fingerprint, geometry_from_dict, truth_from_dict
 from .interface import CommandStatus, ForceCalibration, Reading, Robot
 from .link import ClientLink, LatencyStats, connect_tcp, parse_address, shutdown_socket
@@ -157,6 +157,7 @@ class RemoteRobot(Robot, SupportsTruth):
                                  f"not the workstation's ({geometry!r})")
         self.mode: str = w["mode"]
         self._tick_period = float(w["tick_period"])
+        self._clock = StepClock(self._tick_period)
         self._period_ticks: int = ints[0]
         self._max_advance: int = ints[1]
         self._lost = ints[2]
@@ -260,9 +261,10 @@ class RemoteRobot(Robot, SupportsTruth):
                              dropped=dropped)
 
     def advance(self, duration: float) -> None:
-        """Let ``duration`` [s] pass on the robot, rounded to whole ticks as an
-        emulator rounds it: lock-step, by ADVANCE; free-running, by waiting
-        for a sample at or past that time.
+        """Let ``duration`` [s] pass on the robot: its whole ticks, the
+        remainder carried into the next call as an emulator carries it
+        (:class:`~.clock.StepClock`); lock-step, by ADVANCE; free-running, by
+        waiting for a sample at or past that time.
 
         Raises:
             ConfigurationError: not a number, or negative.
@@ -271,9 +273,9 @@ class RemoteRobot(Robot, SupportsTruth):
                 within the duration plus the timeout (free-running).
         """
         self._check_open()
-        d = _seconds(duration)
+        d = seconds(duration)
         dt = self._tick_period
-        target = round((self._tick * dt + d) / dt)
+        target = self._tick + self._clock.steps(d)
         if self.mode == "free":
             if not self._link.wait_until(lambda: self._tick >= target, d + self._timeout):
                 raise LinkTimeoutError(f"the robot's clock did not reach {target * dt:.6g} s",
@@ -371,15 +373,3 @@ class RemoteRobot(Robot, SupportsTruth):
     def _drop_link(self) -> None:
         self._link.close()
         self._sock.close()
-
-
-def _seconds(value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise ConfigurationError(f"duration must be a number of seconds, got {value!r}",
-                                 key="duration")
-    d = float(value)
-    if not math.isfinite(d):
-        raise NonFiniteError("duration", value)
-    if d < 0.0:
-        raise ConfigurationError(f"duration must be ≥ 0 s, got {d!r}", key="duration")
-    return d

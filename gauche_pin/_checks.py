@@ -11,6 +11,7 @@ import pinocchio as pin
 from .errors import (
     ConfigurationError,
     InputShapeError,
+    InputTypeError,
     InvalidPoseError,
     NonFiniteError,
     NotARotationError,
@@ -29,13 +30,17 @@ def as_array(value: Any, name: str, shape: tuple[int | None, ...]) -> np.ndarray
 
     Raises:
         InputShapeError: wrong number of dimensions or wrong size.
+        InputTypeError: the right shape, but not numbers (text, ...).
         NonFiniteError: NaN or inf anywhere.
     """
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise InputShapeError(name, np.shape(value) if _has_shape(value) else (),
-                              _shape_text(shape)) from exc
+        got = np.shape(value) if _has_shape(value) else ()
+        if len(got) == len(shape) and all(s is None or s == n
+                                          for s, n in zip(shape, got, strict=True)):
+            raise InputTypeError(name, value, f"numbers, shape {_shape_text(shape)}") from exc
+        raise InputShapeError(name, got, _shape_text(shape)) from exc
     if arr.ndim != len(shape) or any(
         s is not None and s != n for s, n in zip(shape, arr.shape, strict=True)
     ):

@@ -26,6 +26,7 @@ __all__ = [
     "GeometryError",
     "InfeasibleLegLengthsError",
     "InputShapeError",
+    "InputTypeError",
     "InvalidPoseError",
     "LinkError",
     "LinkTimeoutError",
@@ -100,6 +101,25 @@ class InputShapeError(GauchePinError, ValueError):
         shape = tuple(shape)
         GauchePinError.__init__(self, f"{name} has shape {shape}, expected {expected}",
                                 name=name, shape=shape, expected=expected)
+
+
+class InputTypeError(GauchePinError, TypeError):
+    """An argument is of the wrong type (text where numbers are expected, a
+    missing reading, ...).
+
+    Attributes:
+        name: Name of the argument.
+        value: What was received (its repr is in the message, shortened).
+        expected: What was expected, as text (``"numbers"``, ``"a Reading"``).
+    """
+
+    def __init__(self, name: str, value: Any, expected: str) -> None:
+        shown = repr(value)
+        if len(shown) > 80:
+            shown = shown[:77] + "..."
+        kind = getattr(getattr(value, "dtype", None), "name", None) or type(value).__name__
+        GauchePinError.__init__(self, f"{name} must be {expected}, got {kind} {shown}",
+                                name=name, value=value, expected=expected)
 
 
 class NonFiniteError(GauchePinError, ValueError):

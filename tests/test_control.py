@@ -1212,3 +1212,11 @@ def test_every_shipped_controller_file_loads():
         data = load_toml(path)
         if "controller" in data:
             assert load_controller(path).kind == data["controller"]["type"]
+
+
+def test_a_missing_reading_is_a_typed_error():
+    controller = HybridForceController.from_params()
+    for bad in (None, {"t": 0.0}, np.zeros(6)):
+        with pytest.raises(gp.InputTypeError, match="must be a Reading") as info:
+            controller.update(bad)  # type: ignore[arg-type]
+        assert isinstance(info.value, TypeError)

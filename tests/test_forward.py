@@ -298,3 +298,12 @@ def test_bad_arguments(geometry: gp.Geometry, kwargs: dict, error: type) -> None
     args = {"rho": geometry.nominal_leg_lengths, **kwargs}
     with pytest.raises(error):
         gp.forward_kinematics(geometry, **args)
+
+
+def test_text_for_leg_lengths_is_a_type_error_that_says_what_it_got(geometry: gp.Geometry) -> None:
+    with pytest.raises(gp.InputTypeError) as info:
+        gp.forward_kinematics(geometry, ["a"] * 6)
+    assert isinstance(info.value, TypeError)
+    assert "must be numbers" in str(info.value) and "'a'" in str(info.value)
+    with pytest.raises(gp.InputShapeError, match=r"\(6,\)"):
+        gp.forward_kinematics(geometry, ["a"] * 5)  # a wrong shape stays a shape error

@@ -304,6 +304,7 @@ def test_importing_the_interface_and_the_controllers_loads_no_physics() -> None:
 SAMPLES: dict[str, tuple[Any, ...]] = {
     "InputShapeError": ("rho", (5,), "(6,)"),
     "NonFiniteError": ("rho", [math.nan]),
+    "InputTypeError": ("rho", ["a"] * 6, "numbers, shape (6,)"),
     "NotARotationError": (np.eye(3) * 2, 3.0, 8.0, 1e-8),
     "NotALineError": (2, 0.3, 1e-4, "|p·q|/(|p|·|q|)"),
     "ConfigurationError": ("must be > 0 m/s, got -1", "task.toml", "task.speed"),

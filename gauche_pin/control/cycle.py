@@ -28,7 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._config import Params, param
-from ..errors import ConfigurationError
+from ..errors import ConfigurationError, InputTypeError
 from ..geometry import Geometry
 from ..hardware.interface import Reading
 from ..model.urdf import MassProperties
@@ -156,8 +156,15 @@ class QPController(Controller):
     # -- the cycle --------------------------------------------------------------
 
     def update(self, reading: Reading) -> Command:
-        """The order for this reading (never raises for a numerical failure)."""
+        """The order for this reading (never raises for a numerical failure).
+
+        Raises:
+            InputTypeError: ``reading`` is not a
+                :class:`~gauche_pin.hardware.interface.Reading`.
+        """
         t0 = time.perf_counter()
+        if type(reading) is not Reading and not isinstance(reading, Reading):
+            raise InputTypeError("reading", reading, "a Reading (robot.read())")
         forces = reading.leg_forces
         glitches = _NO_GLITCH
         if self.params.glitch_rejection:

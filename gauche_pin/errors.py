@@ -35,6 +35,7 @@ __all__ = [
     "NonFiniteError",
     "NotALineError",
     "NotARotationError",
+    "OutputPathError",
     "PoseResult",
     "ProtocolError",
     "RobotClosedError",
@@ -205,6 +206,20 @@ class MissingFileError(GauchePinError, FileNotFoundError):
 
     def __init__(self, path: str, what: str = "file") -> None:
         GauchePinError.__init__(self, f"{what} not found: {path}", path=path, what=what)
+
+
+class OutputPathError(GauchePinError, OSError):
+    """An output folder cannot take the results: a file in the way, a folder
+    that cannot be created or written, or one that holds an earlier result
+    (refused unless overwriting is asked for).
+
+    Attributes:
+        path: the path.
+        reason: what is wrong, and what to do.
+    """
+
+    def __init__(self, path: str, reason: str) -> None:
+        GauchePinError.__init__(self, f"{path}: {reason}", path=path, reason=reason)
 
 
 class MissingOptionalDependencyError(GauchePinError, ImportError):

@@ -322,6 +322,7 @@ SAMPLES: dict[str, tuple[Any, ...]] = {
     "RobotClosedError": ("emulator",),
     "ProtocolError": ("truncated", "12 of 20 bytes"),
     "SubspaceError": (3, 2, 1e-9),
+    "OutputPathError": ("runs/wood", "already holds 7 entries"),
 }
 
 

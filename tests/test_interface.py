@@ -4,6 +4,7 @@ ground truth as an optional protocol, tasks on any Robot, cheap imports."""
 from __future__ import annotations
 
 import ast
+import dataclasses
 import json
 import math
 import pickle
@@ -365,3 +366,27 @@ def test_every_error_class_lives_in_the_catalogue() -> None:
     assert "Exception.__init__(\n" not in source.split("class GauchePinError")[1].split(
         "class InputShapeError")[1]
     assert "from ." not in source  # no reference up into the package
+
+
+def test_stop_is_sent_again_until_the_robot_takes_it() -> None:
+    """With the shared-memory queue full (an order every link period), a
+    single stop order is lost; Robot.stop repeats it until it is taken, and
+    the legs then stand still."""
+    emu = Emulator.from_preset("shared_memory")
+    lost = False
+    for _ in range(50):
+        lost |= emu.command_velocity(np.full(6, 0.01)).dropped
+        emu.advance(emu.link_period)
+    assert lost  # the permanent backlog
+    status = emu.stop()
+    assert not status.dropped and not status.sent.any()
+    emu.advance(emu.order_latency + 2 * emu.link_period)
+    assert np.abs(emu.truth().jack_speeds).max() == 0.0
+
+    class Deaf(InterfaceOnly):  # a robot whose queue never takes an order
+        def command_velocity(self, rho_dot: Any) -> Any:
+            return dataclasses.replace(self._robot.command_velocity(rho_dot), dropped=True)
+
+    with pytest.raises(errors.UnsafeMoveError) as info:
+        Deaf(Emulator.from_preset("ideal")).stop()
+    assert info.value.reason == "stop_lost"

@@ -43,6 +43,7 @@ from __future__ import annotations
 import abc
 import dataclasses
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -344,8 +345,26 @@ class Robot(abc.ABC):
     # -- built on the above -------------------------------------------------------
 
     def stop(self) -> CommandStatus:
-        """Order every leg to stand still (zero speeds)."""
-        return self.command_velocity(np.zeros(6))
+        """Order every leg to stand still (zero speeds), until the robot takes
+        the order: a stop that finds the robot controller's queue full is
+        lost (:attr:`CommandStatus.dropped`), so after a lost one the robot's
+        time runs one link period (:meth:`advance`) and the stop is sent
+        again, at most ⌈order_latency/link_period⌉ + 10 times.
+
+        Returns:
+            The status of the stop that was taken.
+
+        Raises:
+            UnsafeMoveError: every stop was lost (``reason="stop_lost"``).
+        """
+        tries = math.ceil(self.order_latency / self.link_period - 1e-9) + 10
+        for _ in range(tries):
+            status = self.command_velocity(np.zeros(6))
+            if not status.dropped:
+                return status
+            self.advance(self.link_period)
+        raise UnsafeMoveError(f"the stop order was lost {tries} times in a row: the robot "
+                              "controller's queue never took it", "stop_lost", tries)
 
     def step(self) -> Reading:
         """Advance one link period and return the newest reading."""

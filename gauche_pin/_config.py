@@ -146,8 +146,18 @@ def _coerce(hint: Any, value: Any, source: str | None, where: str) -> Any:
     raise ConfigurationError(f"unsupported field type {hint!r}", source, where)  # pragma: no cover
 
 
-def build(base: T | type[T], values: dict[str, Any], source: str | None = None,
-          prefix: str = "") -> T:
+@typing.overload
+def build(base: type[T], values: dict[str, Any], source: str | None = None,
+          prefix: str = "") -> T: ...
+
+
+@typing.overload
+def build(base: T, values: dict[str, Any], source: str | None = None,
+          prefix: str = "") -> T: ...
+
+
+def build(base: Any, values: dict[str, Any], source: str | None = None,
+          prefix: str = "") -> Any:
     """A validated dataclass: ``base`` (a class, or an instance to start from)
     with the fields of ``values``. Any error raised by the dataclass's own
     checks is re-raised as a ConfigurationError naming ``source``."""

@@ -54,10 +54,17 @@ class PoseResult(Protocol):
     """What an error needs of a forward-kinematics result
     (:class:`gauche_pin.kinematics.FKResult`)."""
 
-    converged: bool
-    residual: float
-    iterations: int
-    method: str
+    @property
+    def converged(self) -> bool: ...
+
+    @property
+    def residual(self) -> float: ...
+
+    @property
+    def iterations(self) -> int: ...
+
+    @property
+    def method(self) -> str: ...
 
 
 def _rebuild(cls: type[GauchePinError], message: str, data: dict[str, Any]) -> GauchePinError:
@@ -98,6 +105,10 @@ class InputShapeError(GauchePinError, ValueError):
         expected: Shape that was expected, as text (``"(6, 3)"``, ``"(N, 3)"``).
     """
 
+    name: str
+    shape: tuple[int, ...]
+    expected: str
+
     def __init__(self, name: str, shape: tuple[int, ...], expected: str) -> None:
         shape = tuple(shape)
         GauchePinError.__init__(self, f"{name} has shape {shape}, expected {expected}",
@@ -113,6 +124,10 @@ class InputTypeError(GauchePinError, TypeError):
         value: What was received (its repr is in the message, shortened).
         expected: What was expected, as text (``"numbers"``, ``"a Reading"``).
     """
+
+    name: str
+    value: Any
+    expected: str
 
     def __init__(self, name: str, value: Any, expected: str) -> None:
         shown = repr(value)
@@ -131,6 +146,9 @@ class NonFiniteError(GauchePinError, ValueError):
         value: The offending array or scalar.
     """
 
+    name: str
+    value: Any
+
     def __init__(self, name: str, value: Any) -> None:
         GauchePinError.__init__(self, f"{name} must be finite, got {value!r}", name=name,
                                 value=value)
@@ -145,6 +163,11 @@ class NotARotationError(GauchePinError, ValueError):
         determinant: det R.
         tolerance: The tolerance on the orthogonality error.
     """
+
+    matrix: Any
+    orthogonality_error: float
+    determinant: float
+    tolerance: float
 
     def __init__(self, matrix: Any, orthogonality_error: float, determinant: float,
                  tolerance: float) -> None:
@@ -173,6 +196,11 @@ class NotALineError(GauchePinError, ValueError):
         what: Which condition failed.
     """
 
+    index: int
+    value: float
+    limit: float
+    what: str
+
     def __init__(self, index: int, value: float, limit: float, what: str) -> None:
         GauchePinError.__init__(self, f"line {index}: {what} = {value:.3g} (limit {limit:.3g})",
                                 index=index, value=value, limit=limit, what=what)
@@ -186,6 +214,10 @@ class ConfigurationError(GauchePinError, ValueError):
         source: File (or other source) holding the configuration.
         key: The offending key, dotted for nested tables.
     """
+
+    message: str
+    source: str | None
+    key: str | None
 
     def __init__(self, message: str, source: str | None = None, key: str | None = None) -> None:
         where = ""
@@ -204,6 +236,9 @@ class MissingFileError(GauchePinError, FileNotFoundError):
         what: What the file is (``"task file"``, ...).
     """
 
+    path: str
+    what: str
+
     def __init__(self, path: str, what: str = "file") -> None:
         GauchePinError.__init__(self, f"{what} not found: {path}", path=path, what=what)
 
@@ -218,6 +253,9 @@ class OutputPathError(GauchePinError, OSError):
         reason: what is wrong, and what to do.
     """
 
+    path: str
+    reason: str
+
     def __init__(self, path: str, reason: str) -> None:
         GauchePinError.__init__(self, f"{path}: {reason}", path=path, reason=reason)
 
@@ -231,6 +269,10 @@ class MissingOptionalDependencyError(GauchePinError, ImportError):
         requirement: what to install (``"meshcat>=0.3.2,<0.4"``).
         feature: what needs it (``"the browser viewer"``).
     """
+
+    package: str
+    requirement: str
+    feature: str
 
     def __init__(self, package: str, requirement: str,
                  feature: str = "the browser viewer") -> None:
@@ -252,6 +294,10 @@ class StrokeLimitError(GauchePinError, ValueError):
         limits: The stroke (min, max) [m].
     """
 
+    leg: int
+    value: float
+    limits: tuple[float, float]
+
     def __init__(self, leg: int, value: float, limits: tuple[float, float]) -> None:
         GauchePinError.__init__(
             self, f"leg {leg} length {value:.6g} m is outside its stroke "
@@ -266,6 +312,10 @@ class SingularPoseError(GauchePinError, ValueError):
         limit: The largest condition number accepted.
         what: The operation, or ``""``.
     """
+
+    condition_number: float
+    limit: float
+    what: str
 
     def __init__(self, condition_number: float, limit: float, what: str = "") -> None:
         prefix = f"{what}: " if what else ""
@@ -285,6 +335,10 @@ class UnsafeMoveError(GauchePinError, RuntimeError):
         limit: the limit it violates, same unit.
     """
 
+    reason: str
+    value: Any
+    limit: Any
+
     def __init__(self, message: str, reason: str, value: Any = None, limit: Any = None) -> None:
         GauchePinError.__init__(self, message, reason=reason, value=value, limit=limit)
 
@@ -303,6 +357,11 @@ class SimulationDivergedError(GauchePinError, FloatingPointError):
             size against its stability limit), or ``""``.
     """
 
+    time: float
+    quantity: str
+    value: Any
+    limit: str
+
     def __init__(self, time: float, quantity: str, value: Any, limit: str = "") -> None:
         hint = f"; {limit}" if limit else ""
         GauchePinError.__init__(
@@ -319,6 +378,10 @@ class SubspaceError(GauchePinError, ArithmeticError):
         found: how many basis vectors were found.
         tol: the tolerance used.
     """
+
+    dimension: int
+    found: int
+    tol: float
 
     def __init__(self, dimension: int, found: int, tol: float) -> None:
         GauchePinError.__init__(self, f"canonical basis: found {found} of {dimension} vectors "
@@ -338,6 +401,9 @@ class ForwardKinematicsError(ConvergenceError):
         reason: Short machine-readable reason (``"diverged"``,
             ``"max_iterations"``, ``"out_of_stroke"``, ``"infeasible"``).
     """
+
+    result: PoseResult | None
+    reason: str
 
     def __init__(self, message: str, result: PoseResult | None, reason: str) -> None:
         GauchePinError.__init__(self, message, result=result, reason=reason)
@@ -375,6 +441,9 @@ class LinkError(GauchePinError, ConnectionError):
             ``"busy"``, ``"token"``, ``"protocol"``, ``"timeout"``, ...).
     """
 
+    robot: str
+    reason: str
+
     def __init__(self, message: str, robot: str = "", reason: str = "lost") -> None:
         where = f"{robot}: " if robot else ""
         GauchePinError.__init__(self, where + message, robot=robot, reason=reason)
@@ -386,6 +455,8 @@ class LinkTimeoutError(LinkError, TimeoutError):
     Attributes:
         timeout: how long was waited [s].
     """
+
+    timeout: float
 
     def __init__(self, message: str, robot: str = "", timeout: float = 0.0) -> None:
         where = f"{robot}: " if robot else ""
@@ -411,6 +482,9 @@ class ProtocolError(GauchePinError, ValueError):
         detail: what was wrong, with the value and the limit.
     """
 
+    code: str
+    detail: str
+
     def __init__(self, code: str, detail: str) -> None:
         GauchePinError.__init__(self, f"protocol error ({code}): {detail}", code=code,
                                 detail=detail)
@@ -429,6 +503,9 @@ class TruthUnavailableError(GauchePinError, AttributeError):
         robot: which robot.
         what: what was asked (``"truth"``, ``"true_force_calibration"``).
     """
+
+    robot: str
+    what: str
 
     def __init__(self, robot: str = "", what: str = "truth") -> None:
         where = f"{robot}: " if robot else ""

@@ -123,3 +123,11 @@ def test_every_subpackage_is_packaged() -> None:
              for p in (ROOT / "gauche_pin").rglob("__init__.py")}
     assert found <= listed, found - listed
     assert "gauche_pin.urdf" in listed
+
+
+@pytest.mark.slow
+def test_the_package_type_checks(tmp_path: Path) -> None:
+    """The package is annotated throughout (py.typed): mypy finds nothing."""
+    proc = subprocess.run([sys.executable, "-m", "mypy", "--cache-dir", str(tmp_path / "cache"),
+                           "gauche_pin"], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-4000:]

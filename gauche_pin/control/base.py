@@ -93,7 +93,7 @@ def controller_from_table(table: dict[str, Any], geometry: Geometry | None = Non
             f"unknown controller type {kind!r}; known: {', '.join(sorted(CONTROLLERS))}",
             source, prefix + "type")
     cls = CONTROLLERS[kind]
-    params = build(cls.Params, values, source, prefix)
+    params: Any = build(cls.Params, values, source, prefix)
     try:  # checks against the platform's hardware (geometry.legs) happen here
         return cls(geometry, params)
     except ConfigurationError as exc:

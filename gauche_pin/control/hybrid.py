@@ -249,7 +249,7 @@ class HybridForceController(QPController):
             ConfigurationError: a bad velocity or distance.
         """
         v = np.asarray(velocity, dtype=float)
-        limit = self.params.limits.max_leg_speed
+        limit = self.params.limits.speed_limit
         if v.shape != (3,) or not np.all(np.isfinite(v)) or float(np.linalg.norm(v)) > limit:
             raise ConfigurationError(f"search velocity must be a finite 3-vector within the "
                                      f"leg speed limit {limit} m/s, got {velocity!r}",
@@ -327,7 +327,7 @@ class HybridForceController(QPController):
                 if v is None:
                     return self.stop(Status.LOST_CONTACT, reading, pose, t0, "lost contact",
                                      glitches, wrench, F)
-                v = _velocity(v, p.limits.max_leg_speed)
+                v = _velocity(v, p.limits.speed_limit)
                 if v is None:
                     return self.stop(Status.QP_FAILED, reading, pose, t0,
                                      "the lost-contact hook returned a bad velocity", glitches,

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -116,7 +117,7 @@ class LimitParams(Params):
         hardware = {"max_leg_speed": (legs.max_speed, "m/s"),
                     "sensor_range": (legs.sensor_range, "N"),
                     "actuator_limit": (legs.max_force, "N")}
-        changes: dict[str, float] = {}
+        changes: dict[str, Any] = {}
         for key, (limit, unit) in hardware.items():
             value = getattr(self, key)
             if value is None:
@@ -125,6 +126,14 @@ class LimitParams(Params):
                 raise ConfigurationError(f"must not exceed the hardware's {limit:g} {unit} "
                                          f"(geometry.legs), got {value!r}", key=key)
         return dataclasses.replace(self, **changes) if changes else self
+
+    @property
+    def speed_limit(self) -> float:
+        """The leg speed limit [m/s] of :meth:`resolved` limits."""
+        if self.max_leg_speed is None:
+            raise ConfigurationError("the speed limit needs the hardware's: call "
+                                     "resolved(geometry.legs) first", key="max_leg_speed")
+        return self.max_leg_speed
 
     @property
     def is_resolved(self) -> bool:
@@ -179,7 +188,7 @@ class LegSpeedQP:
         self._w = np.array([1.0, 1.0, 1.0, a, a, a])
         T = limits.period
         self._T = T
-        self._vmax = float(limits.max_leg_speed)  # type: ignore[arg-type]
+        self._vmax = limits.speed_limit
         lo, hi = geometry.stroke
         self._stroke = (lo, hi)
         self._F = limits.force_limit

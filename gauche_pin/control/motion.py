@@ -192,7 +192,7 @@ class JointPositionController(_PositionController):
         self.mode = Mode.IDLE if self.reached else Mode.MOVING
         rate = np.zeros(6) if self.reached else p.gain * error
         peak = float(np.abs(rate).max())
-        vmax = p.limits.max_leg_speed if p.max_speed is None else p.max_speed
+        vmax = p.limits.speed_limit if p.max_speed is None else p.max_speed
         if peak > vmax:
             rate *= vmax / peak
         twist = self.pose_estimator.jacobian @ rate

@@ -91,6 +91,10 @@ class Emulator(Robot):
             ``physics_dt``).
     """
 
+    _reading: Reading  # the newest sample that crossed the link,
+    _reading_used: np.ndarray  # its force counts as converted,
+    _reading_table: ForceCalibration  # and the table it was converted with
+
     def __init__(self, params: EmulatorParams, geometry: Geometry | None = None, seed: int = 0,
                  scene: Scene | None = None, contacts: Iterable[Contact] = (),
                  calibration: ForceCalibration | Literal["nominal", "exact"] = "nominal"

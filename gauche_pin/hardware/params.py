@@ -274,7 +274,7 @@ _PRESET_VALUES: dict[str, EmulatorParams] = {}
 _OVERRIDDEN = "+overrides"
 
 
-_FAULTY = dict(
+_FAULTY: dict[str, Any] = dict(
     quantize_velocity=True,
     quantize_forces=True,
     force_gain_spread=0.03,

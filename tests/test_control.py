@@ -55,6 +55,8 @@ from gauche_pin.simulation import Outline, PlanarObjectContact
 ROOT = Path(__file__).resolve().parents[1]
 G = gp.main_gauche()
 Z0 = float(G.nominal_pose.translation[2])
+PERIOD = 0.016  # a control period [s]: the shared-memory link's
+LINK = {"period": PERIOD}  # the limits of a controller built without a robot
 SOLVERS = available_solvers()
 OTHER_SOLVERS = [s for s in SOLVERS if s != "osqp"]
 
@@ -222,7 +224,7 @@ def loaded_velocity(emu: Emulator, velocity) -> np.ndarray:
 @pytest.mark.parametrize("name", SOLVERS)
 def test_with_no_binding_limit_the_qp_returns_jinv_times_the_twist(name):
     rng = np.random.default_rng(1)
-    builder = LegSpeedQP(G, LimitParams())
+    builder = LegSpeedQP(G, LimitParams(period=PERIOD))
     solver = make_solver(name)
     for _ in range(10):
         T = random_pose(rng, 0.02, 0.05)
@@ -238,7 +240,7 @@ def test_with_no_binding_limit_the_qp_returns_jinv_times_the_twist(name):
 
 def test_osqp_solutions_satisfy_the_kkt_conditions_on_random_cycles():
     rng = np.random.default_rng(7)
-    builder = LegSpeedQP(G, LimitParams())
+    builder = LegSpeedQP(G, LimitParams(period=PERIOD))
     solver = make_solver("osqp")
     solved = binding = 0
     for _ in range(60):
@@ -267,7 +269,7 @@ def test_the_test_install_has_solvers_to_compare_with_osqp():
 @pytest.mark.parametrize("name", OTHER_SOLVERS)
 def test_every_installed_solver_agrees_with_osqp(name):
     rng = np.random.default_rng(11)
-    builder = LegSpeedQP(G, LimitParams())
+    builder = LegSpeedQP(G, LimitParams(period=PERIOD))
     osqp, other = make_solver("osqp"), make_solver(name)
     worst = 0.0
     compared = 0
@@ -1029,7 +1031,7 @@ def test_a_solver_that_fails_gives_a_safe_stop():
             return QPResult(np.full(6, 1.0), np.zeros(10), False, False, "exploded", 1e-6)
 
     emu = Emulator.from_preset("ideal")
-    controller = VelocityController.from_params(velocity=(1e-3, 0, 0, 0, 0, 0))
+    controller = VelocityController.for_robot(emu, velocity=(1e-3, 0, 0, 0, 0, 0))
     controller.solver = Broken()
     command = controller.update(emu.read())
     assert command.status == Status.QP_FAILED and not command.rho_dot.any()
@@ -1038,7 +1040,7 @@ def test_a_solver_that_fails_gives_a_safe_stop():
 
 def test_an_impossible_reading_gives_an_fk_failure_stop():
     emu = Emulator.from_preset("ideal")
-    controller = HybridForceController()
+    controller = HybridForceController.for_robot(emu)
     good = emu.read()
     for lengths in (np.full(6, np.nan), np.full(6, G.stroke[1] + 0.01)):
         bad = Reading(good.t, lengths, good.leg_forces, good.leg_length_counts,
@@ -1085,8 +1087,8 @@ def test_joint_position_control_reaches_its_target(preset):
 
 def test_position_targets_out_of_stroke_are_refused():
     with pytest.raises(StrokeLimitError):
-        JointPositionController.from_params(target=(G.stroke[1] + 0.01,) * 6)
-    controller = CartesianPositionController()
+        JointPositionController.from_params(target=(G.stroke[1] + 0.01,) * 6, limits=LINK)
+    controller = CartesianPositionController.from_params(limits=LINK)
     with pytest.raises(StrokeLimitError):
         controller.set_target((0.0, 0.0, Z0 + 0.5, 0.0, 0.0, 0.0))
     with pytest.raises(NonFiniteError):
@@ -1097,11 +1099,11 @@ def test_position_targets_out_of_stroke_are_refused():
 
 def test_velocity_control_passes_feasible_orders_and_limits_others():
     emu = Emulator.from_preset("ideal")
-    controller = VelocityController.from_params(space="joint",
-                                                velocity=(1e-3, -2e-3, 0, 0, 5e-3, 0))
+    controller = VelocityController.for_robot(emu, space="joint",
+                                              velocity=(1e-3, -2e-3, 0, 0, 5e-3, 0))
     command = controller.update(emu.read())
     np.testing.assert_allclose(command.rho_dot, [1e-3, -2e-3, 0, 0, 5e-3, 0], atol=1e-8)
-    controller = VelocityController.from_params(velocity=(0.0, 0.0, 0.1, 0.0, 0.0, 0.0))
+    controller = VelocityController.for_robot(emu, velocity=(0.0, 0.0, 0.1, 0.0, 0.0, 0.0))
     command = controller.update(emu.read())
     assert np.abs(command.rho_dot).max() == pytest.approx(0.02)
     twist = controller.pose_estimator.jacobian @ command.rho_dot
@@ -1144,7 +1146,7 @@ def test_velocity_control_passes_feasible_orders_and_limits_others():
 ])
 def test_malformed_parameters_raise_typed_errors_naming_the_key(cls, params, key):
     with pytest.raises(ConfigurationError) as info:
-        cls.from_params(**params)
+        cls.from_params(**{"limits": LINK, **params})
     assert isinstance(info.value, ValueError) and isinstance(info.value, GauchePinError)
     assert key in str(info.value)
 
@@ -1200,22 +1202,33 @@ def test_malformed_controller_files_name_the_file_and_the_key(tmp_path, text, ke
 def test_a_missing_file_and_the_wrong_controller_type_are_refused(tmp_path):
     with pytest.raises(MissingFileError):
         load_controller(tmp_path / "absent.toml")
-    path = write(tmp_path, "[controller]\ntype = 'velocity'\n")
+    path = write(tmp_path, "[controller]\ntype = 'velocity'\n[controller.limits]\n"
+                           "period = 0.016\n")
     with pytest.raises(ConfigurationError, match="velocity"):
         HybridForceController.from_toml(path)
+    # Without a period (a robot's link, or the file's), a controller is refused.
+    path = write(tmp_path, "[controller]\ntype = 'velocity'\n")
+    with pytest.raises(ConfigurationError, match="control period is not set") as info:
+        load_controller(path)
+    assert info.value.key == "controller.limits.period" and str(path) in str(info.value)
 
 
 def test_every_shipped_controller_file_loads():
     files = sorted((ROOT / "controllers").glob("*.toml"))
     assert files
+    robot = Emulator.from_preset("serial_link")
     for path in files:
         data = load_toml(path)
-        if "controller" in data:
-            assert load_controller(path).kind == data["controller"]["type"]
+        if "controller" in data and "task" not in data:
+            controller = load_controller(path, robot=robot)  # the link's period and latency
+            assert controller.kind == data["controller"]["type"]
+            limits = controller.params.limits
+            assert limits.period == robot.link_period and limits.latency == robot.order_latency
+            assert limits.max_leg_speed == G.legs.max_speed  # the legs', not the file's
 
 
 def test_a_missing_reading_is_a_typed_error():
-    controller = HybridForceController.from_params()
+    controller = HybridForceController.from_params(limits=LINK)
     for bad in (None, {"t": 0.0}, np.zeros(6)):
         with pytest.raises(gp.InputTypeError, match="must be a Reading") as info:
             controller.update(bad)  # type: ignore[arg-type]

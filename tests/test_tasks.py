@@ -73,8 +73,8 @@ def test_every_task_file_loads_and_runs_a_short_headless_episode(path, tmp_path)
 
 @pytest.mark.parametrize("path", CONTROLLER_FILES, ids=lambda p: p.stem)
 def test_every_controller_file_loads_and_runs_a_short_episode(path):
-    controller = load_controller(path)
     emu = Emulator.from_preset("shared_memory")
+    controller = load_controller(path, robot=emu)
     for _ in range(20):
         command = controller.update(emu.read())
         assert np.abs(command.rho_dot).max() <= 0.02

@@ -27,10 +27,10 @@ from .._config import build, load_toml
 from ..errors import ConfigurationError
 from ..families import main_gauche
 from ..geometry import Geometry
-from ..hardware.interface import Reading
+from ..hardware.interface import Reading, Robot
 from .command import Command
 
-__all__ = ["CONTROLLERS", "Controller", "load_controller"]
+__all__ = ["CONTROLLERS", "Controller", "link_limits", "load_controller"]
 
 CONTROLLERS: dict[str, type[Controller]] = {}
 """Controller classes by registry name."""
@@ -64,10 +64,20 @@ class Controller(abc.ABC):
         return cls(geometry, build(cls.Params, params))
 
     @classmethod
-    def from_toml(cls, path: str | Path, geometry: Geometry | None = None) -> Controller:
+    def for_robot(cls, robot: Robot, **params: Any) -> Controller:
+        """Build for ``robot`` from keyword parameters: its geometry, and the
+        limits' period and latency its link's (``robot.link_period``,
+        ``robot.order_latency``) unless given."""
+        table = link_limits(params, robot.link_period, robot.order_latency)
+        return cls(robot.geometry, build(cls.Params, table))
+
+    @classmethod
+    def from_toml(cls, path: str | Path, geometry: Geometry | None = None,
+                  robot: Robot | None = None) -> Controller:
         """Build from a TOML file's ``[controller]`` table (its ``type`` must
-        name this class, or be absent)."""
-        controller = load_controller(path, geometry)
+        name this class, or be absent), for ``robot`` when given (see
+        :func:`load_controller`)."""
+        controller = load_controller(path, geometry, robot)
         if not isinstance(controller, cls):
             raise ConfigurationError(f"the file describes a {type(controller).kind!r} "
                                      f"controller, not {cls.kind!r}", str(path), "controller.type")
@@ -103,8 +113,35 @@ def controller_from_table(table: dict[str, Any], geometry: Geometry | None = Non
         raise ConfigurationError(exc.message, source, key) from exc
 
 
-def load_controller(path: str | Path, geometry: Geometry | None = None) -> Controller:
-    """The controller of a TOML file's ``[controller]`` table.
+def link_limits(table: dict[str, Any], period: float, latency: float,
+                source: str | None = None, prefix: str = "") -> dict[str, Any]:
+    """A controller's table with its ``limits`` period and latency set to a
+    link's, ``period`` [s] and ``latency`` [s], unless it gives them; a
+    period it gives must be the link's.
+
+    Raises:
+        ConfigurationError: ``limits`` is not a table, or names another
+            period.
+    """
+    out = dict(table)
+    given = out.get("limits", {})
+    if not isinstance(given, dict):
+        raise ConfigurationError("must be a table", source, prefix + "limits")
+    limits = dict(given)
+    limits.setdefault("period", period)
+    limits.setdefault("latency", latency)
+    if abs(limits["period"] - period) > 1e-12:
+        raise ConfigurationError(f"the control period must be the link's {period} s, got "
+                                 f"{limits['period']!r}", source, prefix + "limits.period")
+    out["limits"] = limits
+    return out
+
+
+def load_controller(path: str | Path, geometry: Geometry | None = None,
+                    robot: Robot | None = None) -> Controller:
+    """The controller of a TOML file's ``[controller]`` table; for ``robot``
+    when given (its geometry, and its link's period and latency unless the
+    file gives them, see :func:`link_limits`).
 
     Raises:
         MissingFileError: no such file.
@@ -113,4 +150,11 @@ def load_controller(path: str | Path, geometry: Geometry | None = None) -> Contr
     data = load_toml(path, "controller file")
     if "controller" not in data:
         raise ConfigurationError("missing [controller] table", str(path), "controller")
-    return controller_from_table(data["controller"], geometry, str(path))
+    table = data["controller"]
+    if robot is not None:
+        if not isinstance(table, dict):
+            raise ConfigurationError("must be a table", str(path), "controller")
+        table = link_limits(table, robot.link_period, robot.order_latency, str(path),
+                            "controller.")
+        geometry = robot.geometry if geometry is None else geometry
+    return controller_from_table(table, geometry, str(path))

@@ -91,7 +91,13 @@ class CycleParams(Params):
             limits = self.limits.resolved(legs)
         except ConfigurationError as exc:
             raise ConfigurationError(exc.message, key=f"limits.{exc.key}") from exc
-        return self if limits is self.limits else dataclasses.replace(self, limits=limits)
+        out = self if limits is self.limits else dataclasses.replace(self, limits=limits)
+        if limits.period is None:  # after the other checks: they name their own keys
+            try:
+                limits.control_period  # noqa: B018 - it raises
+            except ConfigurationError as exc:
+                raise ConfigurationError(exc.message, key="limits.period") from exc
+        return out
 
 
 class QPController(Controller):
@@ -143,7 +149,7 @@ class QPController(Controller):
         limits' latency (None when the latency is zero)."""
         if not self._history:
             return None
-        return self.params.limits.period * self._in_flight
+        return self.params.limits.control_period * self._in_flight
 
     def _sent(self, rho_dot: np.ndarray) -> None:
         """Remember an order for the in-flight predictions."""

@@ -67,10 +67,14 @@ class LimitParams(Params):
     The hardware's limits are the platform's, ``geometry.legs`` (a
     :class:`~gauche_pin.spec.LegSpec`): a limit left at None here is the
     hardware's, and a limit given must not exceed it. A controller resolves
-    them when it is built (:meth:`resolved`).
+    them when it is built (:meth:`resolved`). The period and the latency are
+    the robot's link's: :meth:`~gauche_pin.control.Controller.for_robot`, a
+    task, or ``load_controller(path, robot=...)`` fill them in.
 
     Attributes:
-        period: control period T, the horizon of the predictions [s].
+        period: control period T, the horizon of the predictions [s]: the
+            robot's link period (None until a robot or the caller sets it;
+            a controller refuses to be built without it).
         max_leg_speed: jack speed limit [m/s]; None: ``legs.max_speed``
             (2 cm/s, §2.3).
         sensor_range: force sensor range [N]; None: ``legs.sensor_range``
@@ -92,7 +96,7 @@ class LimitParams(Params):
         angular_weight: the length² [m²] that weighs rotations in the metric.
     """
 
-    period: float = param(0.016, unit="s", gt=0.0)
+    period: float | None = param(None, unit="s", gt=0.0)
     max_leg_speed: float | None = param(None, unit="m/s", gt=0.0)
     sensor_range: float | None = param(None, unit="N", gt=0.0)
     actuator_limit: float | None = param(None, unit="N", gt=0.0)
@@ -141,9 +145,21 @@ class LimitParams(Params):
         return None not in (self.max_leg_speed, self.sensor_range, self.actuator_limit)
 
     @property
+    def control_period(self) -> float:
+        """The control period T [s] (refused when not set)."""
+        if self.period is None:
+            raise ConfigurationError(
+                "the control period is not set: give the robot's link period [s], or build "
+                "the controller for a robot (Controller.for_robot(robot, ...), "
+                "load_controller(path, robot=robot))", key="period")
+        return self.period
+
+    @property
     def pending_orders(self) -> int:
         """Orders still to execute when a new one is computed: ⌈latency/T⌉."""
-        return math.ceil(self.latency / self.period - 1e-9) if self.latency > 0.0 else 0
+        if self.latency <= 0.0:
+            return 0
+        return math.ceil(self.latency / self.control_period - 1e-9)
 
     @property
     def force_limit(self) -> float:
@@ -186,7 +202,7 @@ class LegSpeedQP:
         self.bounds = limits.workspace_bounds(geometry) if bounds is None else bounds
         a = limits.angular_weight
         self._w = np.array([1.0, 1.0, 1.0, a, a, a])
-        T = limits.period
+        T = limits.control_period
         self._T = T
         self._vmax = limits.speed_limit
         lo, hi = geometry.stroke

@@ -39,7 +39,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
 from .._config import Params, build, load_toml, param
-from ..control.base import controller_from_table
+from ..control.base import controller_from_table, link_limits
 from ..control.cycle import QPController
 from ..errors import ConfigurationError
 from ..geometry import Geometry
@@ -219,18 +219,7 @@ class Task(abc.ABC):
         Raises:
             ConfigurationError: a bad table, or a period that is not the link's.
         """
-        table = dict(self.controller_table)
-        limits_table = table.get("limits", {})
-        if not isinstance(limits_table, dict):
-            raise ConfigurationError("must be a table", self.source, "controller.limits")
-        limits = dict(limits_table)
-        limits.setdefault("period", period)
-        limits.setdefault("latency", latency)
-        if abs(limits["period"] - period) > 1e-12:
-            raise ConfigurationError(
-                f"the control period must be the link's {period} s, got {limits['period']!r}",
-                self.source, "controller.limits.period")
-        table["limits"] = limits
+        table = link_limits(self.controller_table, period, latency, self.source, "controller.")
         controller = controller_from_table(table, geometry, self.source)
         if not isinstance(controller, QPController):
             raise ConfigurationError(f"a {self.kind} task needs a QP controller",

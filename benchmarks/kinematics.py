@@ -25,6 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _timing import median_ms_once, median_us, verdict
 
 import gauche_pin as gp
+from gauche_pin.hardware.params import PRESETS
 from gauche_pin.kinematics import METHODS
 from gauche_pin.report_tables import (
     SECTION_3_4_2_CASES,
@@ -180,21 +181,24 @@ def _warm_fk(g: gp.Geometry, rng: np.random.Generator, n: int, rep: int
     """Median FK time [µs] warm-started from the pose one shared-memory tick
     (16 ms) earlier, for translations and for the worst-case leg motion."""
     out = []
+    z0 = float(g.nominal_pose.translation[2])
+    vmax = g.legs.max_speed  # [m/s]
+    tick = PRESETS["shared_memory"].link_period  # [s]
     for worst in (False, True):
         times, iterations = [], []
         for _ in range(20):
-            c = np.concatenate([rng.uniform(-0.08, 0.08, 2), [0.5099 + rng.uniform(-0.03, 0.03)],
+            c = np.concatenate([rng.uniform(-0.08, 0.08, 2), [z0 + rng.uniform(-0.03, 0.03)],
                                 np.radians(rng.uniform(-15, 15, 3))])
             true_pose = gp.pose_from_coordinates(c)
             rho = gp.inverse_kinematics(g, true_pose)
             Jinv = gp.inverse_jacobian(g, true_pose)
             if worst:
-                twist = gp.jacobian(g, true_pose) @ (0.02 * rng.choice([-1.0, 1.0], 6))
+                twist = gp.jacobian(g, true_pose) @ (vmax * rng.choice([-1.0, 1.0], 6))
             else:
                 v = rng.normal(size=3)
-                twist = np.concatenate([0.02 * v / np.abs(Jinv[:, :3] @ v).max(), np.zeros(3)])
-            guess = pin.SE3(pin.exp3(-0.016 * twist[3:]) @ true_pose.rotation,
-                            true_pose.translation - 0.016 * twist[:3])
+                twist = np.concatenate([vmax * v / np.abs(Jinv[:, :3] @ v).max(), np.zeros(3)])
+            guess = pin.SE3(pin.exp3(-tick * twist[3:]) @ true_pose.rotation,
+                            true_pose.translation - tick * twist[:3])
             iterations.append(gp.forward_kinematics(g, rho, guess).iterations)
             times.append(median_us(lambda rho=rho, guess=guess: gp.forward_kinematics(
                 g, rho, guess), number=max(1, n // 3), repeat=rep))

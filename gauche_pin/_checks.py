@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import typing
 from typing import Any
 
 import numpy as np
@@ -85,9 +86,19 @@ def as_positive(value: Any, name: str, unit: str = "", *, allow_zero: bool = Fal
     return x
 
 
-def readonly(value: Any, dtype: Any = float) -> np.ndarray:
-    """A read-only copy of ``value`` as an array (no validation: for values
-    already checked, or computed)."""
+@typing.overload
+def readonly(value: None, dtype: Any = float) -> None: ...
+
+
+@typing.overload
+def readonly(value: Any, dtype: Any = float) -> np.ndarray: ...
+
+
+def readonly(value: Any, dtype: Any = float) -> np.ndarray | None:
+    """A read-only copy of ``value`` as an array, or None for None (no
+    validation: for values already checked, or computed)."""
+    if value is None:
+        return None
     out = np.array(value, dtype=dtype)
     out.setflags(write=False)
     return out
@@ -167,3 +178,30 @@ def is_vector(value: Any, n: int = 3) -> bool:
     except (TypeError, ValueError):
         return False
     return v.shape == (n,) and bool(np.all(np.isfinite(v)))
+
+
+def as_seconds(value: Any, key: str = "duration") -> float:
+    """A duration [s] as a float ≥ 0: a real number (not a string, a bool or
+    an array).
+
+    Raises:
+        ConfigurationError: not a number, or negative.
+        NonFiniteError: NaN or infinite.
+    """
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ConfigurationError(f"{key} must be a number of seconds, got {value!r}", key=key)
+    d = as_scalar(value, key)
+    if d < 0.0:
+        raise ConfigurationError(f"{key} must be ≥ 0 s, got {d!r}", key=key)
+    return d
+
+
+def as_seed(seed: Any, key: str = "seed") -> int:
+    """A random generator's seed: an integer ≥ 0 (not a bool).
+
+    Raises:
+        ConfigurationError: anything else, naming the value.
+    """
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ConfigurationError(f"{key} must be an integer ≥ 0, got {seed!r}", key=key)
+    return int(seed)

@@ -16,7 +16,10 @@ field                     main gauche                                source
 ``stroke``                0.35-0.60 m (an assumption: the report     families
                           does not state it)
 ``max_speed``             2 cm/s, SKF jacks                          §2.3
-``max_force``             150 daN, SKF jacks                         §2.3
+``max_force``             150 daN, SKF jacks (their overload clutch  §2.3
+                          slips there)
+``stall_fraction``        the servo's current limit stalls a jack at  assumption
+                          97 % of ``max_force``
 ``sensor_range``          30 daN strain gauges, a bipolar ADC of     §2.3
                           ±this range
 ``force_bits``            12-bit force ADC, ≈ 0.15 N a count         §2.3
@@ -34,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from ._config import Params, param
-from .errors import ConfigurationError
+from .errors import ConfigurationError, NonFiniteError
 
 __all__ = ["MAIN_GAUCHE_LEGS", "LegSpec"]
 
@@ -47,8 +50,10 @@ class LegSpec(Params):
         stroke: (min, max) leg length A_iB_i over the jack's stroke [m],
             damper included.
         max_speed: the jack's speed limit [m/s].
-        max_force: the jack's force limit [N] (its servo stalls near it and
-            its overload clutch slips at it).
+        max_force: the jack's force limit [N]: its overload clutch slips
+            at it.
+        stall_fraction: the fraction of ``max_force`` at which the servo's
+            current limit stalls the jack (pushing further into the load).
         sensor_range: full scale of the force sensor [N]; its ADC spans
             ±this range.
         force_bits: resolution of the force ADC [bits].
@@ -62,6 +67,7 @@ class LegSpec(Params):
     stroke: tuple[float, float] = param((0.35, 0.60), unit="m", gt=0.0)
     max_speed: float = param(0.02, unit="m/s", gt=0.0)
     max_force: float = param(1500.0, unit="N", gt=0.0)
+    stall_fraction: float = param(0.97, gt=0.0, le=1.0)
     sensor_range: float = param(300.0, unit="N", gt=0.0)
     force_bits: int = param(12, ge=4, le=24)
     length_bits: int = param(12, ge=4, le=24)
@@ -130,8 +136,15 @@ class LegSpec(Params):
         (:class:`~gauche_pin.hardware.sensors.LengthSensors`) and the position
         orders, which the robot controller servoes on its own counts (the
         emulator's order pipeline with ``quantize_lengths``, and the wire
-        protocol, where position orders are counts)."""
-        x = (np.asarray(rho, dtype=float) - self.stroke[0]) / self.length_count
+        protocol, where position orders are counts).
+
+        Raises:
+            NonFiniteError: a NaN or infinite length.
+        """
+        r = np.asarray(rho, dtype=float)
+        if not np.isfinite(r).all():
+            raise NonFiniteError("rho", rho)
+        x = (r - self.stroke[0]) / self.length_count
         return np.clip(np.rint(x), 0, self.length_count_max).astype(np.int64)
 
     def lengths_from_counts(self, counts: Any) -> np.ndarray:
@@ -140,7 +153,13 @@ class LegSpec(Params):
 
     def velocity_units(self, rho_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(integer units, saturated mask) of leg speeds [m/s] for the velocity
-        DAC: clipped to ±max_speed, then rounded to the nearest unit."""
+        DAC: clipped to ±max_speed, then rounded to the nearest unit.
+
+        Raises:
+            NonFiniteError: a NaN or infinite speed.
+        """
+        if not np.isfinite(rho_dot).all():
+            raise NonFiniteError("rho_dot", rho_dot)
         vmax = self.max_speed
         saturated = np.abs(rho_dot) > vmax
         limit = self.velocity_count_max

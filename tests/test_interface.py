@@ -115,9 +115,15 @@ def test_reset_refuses_an_unsafe_move() -> None:
     assert info.value.reason == "force" and abs(info.value.value) > 20.0
     assert isinstance(info.value, RuntimeError)
     # A target that cannot be reached in time stops the legs.
+    slow = Emulator.from_preset("ideal")
     with pytest.raises(errors.UnsafeMoveError) as info:
-        Emulator.from_preset("ideal").reset(gp.report_pose(0, 0, 53, 0, 0, 0), timeout=0.05)
+        slow.reset(gp.report_pose(0, 0, 53, 0, 0, 0), timeout=0.05)
     assert info.value.reason == "timeout"
+    slow.advance(2 * slow.link_period)
+    assert np.abs(slow.truth().jack_speeds).max() == 0.0
+    # In contact, the legs were stopped too before the error.
+    pressed.advance(2 * pressed.link_period)
+    assert np.abs(pressed.truth().jack_speeds).max() == 0.0
     with pytest.raises(gp.ConfigurationError):
         emu.reset(tolerance=0.0)
 
@@ -140,8 +146,21 @@ def test_close_stops_the_legs_and_refuses_what_follows() -> None:
     assert last.kind == "velocity" and not last.value.any()
 
 
+def test_an_error_in_a_with_block_survives_a_failing_close() -> None:
+    class Lost(InterfaceOnly):
+        def _release(self) -> None:
+            raise errors.LinkError("the link went down", "test", "lost")
+
+    with pytest.raises(ZeroDivisionError) as info, Lost(Emulator.from_preset("ideal")):
+        1 / 0  # noqa: B018
+    assert "closing the robot failed too" in "".join(getattr(info.value, "__notes__", []))
+    with pytest.raises(errors.LinkError):  # without an error in the block, it is raised
+        with Lost(Emulator.from_preset("ideal")):
+            pass
+
+
 def test_describe_and_latency_of_the_emulator() -> None:
-    emu = Emulator.from_preset("serial_link", seed=4, scene=CrankScene())
+    emu = Emulator.from_preset("serial_link", seed=4, scene=CrankScene((0.0, 0.03, Z0)))
     d = emu.describe()
     assert d["robot"] == "emulator" and d["preset"] == "serial_link" and d["seed"] == 4
     assert d["scene"]["kind"] == "crank"
@@ -189,7 +208,8 @@ def test_force_calibration_tables(tmp_path: Path) -> None:
 
 
 def test_ground_truth_is_an_optional_protocol() -> None:
-    emu = Emulator.from_preset("ideal", scene=ObjectScene())
+    emu = Emulator.from_preset("ideal", scene=ObjectScene("wooden_block",
+                                                          (0.0, -0.0225, Z0 + 0.015)))
     assert isinstance(emu, SupportsTruth) and emu.has_truth
     truth = truth_of(emu)
     assert truth is not None and len(truth.contacts) == 1
@@ -206,8 +226,11 @@ def test_scenes_are_data_the_emulator_turns_into_contacts() -> None:
         assert emu.scene is scene and len(emu.contacts) == 1
     with pytest.raises(gp.ConfigurationError, match=r"scene\.kind"):
         Scene.from_description({"kind": "teapot"})
+    with pytest.raises(gp.ConfigurationError, match="contactor_coil, wooden_block") as info:
+        ObjectScene("teapot", (0.0, 0.0, Z0))
+    assert info.value.key == "object"
     with pytest.raises(gp.ConfigurationError) as info:
-        ObjectScene(r_tool=-1.0)
+        ObjectScene("wooden_block", (0.0, 0.0, Z0), r_tool=-1.0)
     assert info.value.key == "r_tool" and "in (0, 0.02] m, got -1.0" in str(info.value)
     with pytest.raises(gp.ConfigurationError):
         Emulator.from_preset("ideal", scene="wood")  # type: ignore[arg-type]
@@ -245,12 +268,16 @@ def _calibrated(task: Any) -> Robot:
     return robot
 
 
-def _imports(path: Path) -> list[tuple[str, bool]]:
-    """(module, at module level) of every import in a source file, resolved
-    against the package."""
+def _imports(path: Path, root: Path = ROOT) -> list[tuple[str, tuple[str, ...], str]]:
+    """(module, names imported, enclosing function or "") of every import in
+    a source file under ``root``, the module resolved against the package."""
     tree = ast.parse(path.read_text(encoding="utf-8"))
-    package = ".".join(path.relative_to(ROOT).with_suffix("").parts[:-1])
-    top = {id(node) for node in tree.body}
+    package = ".".join(path.relative_to(root).with_suffix("").parts[:-1])
+    where: dict[int, str] = {}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+            for inner in ast.walk(node):
+                where.setdefault(id(inner), node.name)
     out = []
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom):
@@ -260,17 +287,25 @@ def _imports(path: Path) -> list[tuple[str, bool]]:
                 name = ".".join(base + ([node.module] if node.module else []))
             else:
                 name = node.module or ""
-            out.append((name, id(node) in top))
+            out.append((name, tuple(a.name for a in node.names), where.get(id(node), "")))
         elif isinstance(node, ast.Import):
-            out += [(alias.name, id(node) in top) for alias in node.names]
+            out += [(a.name, (), where.get(id(node), "")) for a in node.names]
     return out
 
 
 EMULATOR_ONLY = ("gauche_pin.hardware.emulator", "gauche_pin.hardware.sensors",
-                 "gauche_pin.hardware.actuators", "gauche_pin.simulation.dynamics",
+                 "gauche_pin.hardware.actuators", "gauche_pin.hardware.served",
+                 "gauche_pin.hardware.server", "gauche_pin.simulation.dynamics",
                  "gauche_pin.simulation.objects", "gauche_pin.simulation.crank",
                  "gauche_pin.simulation.peg", "gauche_pin.simulation.contact",
                  "gauche_pin.model.closed_loop")
+EMULATOR_NAMES = {"Emulator", "RobotServer", "PlatformDynamics", "PlanarObjectContact", "Crank",
+                  "PegInHole", "Contact", "TruthState"}
+# What the experiments and controllers may take from the hardware package: the
+# interface, the optional truth protocol, and the emulator's configuration
+# (a task file's preset and [emulator] table), never an implementation.
+ALLOWED_HARDWARE = {"gauche_pin.hardware.interface", "gauche_pin.hardware.truth",
+                    "gauche_pin.hardware.params"}
 
 
 @pytest.mark.parametrize("path", sorted((ROOT / "gauche_pin" / "tasks").rglob("*.py"))
@@ -278,11 +313,36 @@ EMULATOR_ONLY = ("gauche_pin.hardware.emulator", "gauche_pin.hardware.sensors",
                          ids=lambda p: str(p.relative_to(ROOT / "gauche_pin")))
 def test_tasks_and_controllers_import_nothing_emulator_only(path: Path) -> None:
     """A static check: the experiments and controllers import the interface,
-    never the emulator, its sensors or the physics (only the default robot
-    factory, Task.make_robot, imports the emulator, inside the function)."""
-    for module, top_level in _imports(path):
-        if module.startswith(EMULATOR_ONLY):
-            assert not top_level and path.name == "base.py", (path.name, module)
+    never the emulator, its sensors, the physics or the server; the one
+    exception is the default robot factory, ``Task.make_robot`` in
+    tasks/base.py, which imports the emulator inside the function."""
+    assert _emulator_imports(path) == []
+
+
+def _emulator_imports(path: Path, root: Path = ROOT) -> list[str]:
+    """What ``path`` imports that a task or a controller must not."""
+    factory = path == root / "gauche_pin" / "tasks" / "base.py"
+    bad = []
+    for module, names, function in _imports(path, root):
+        if factory and function == "make_robot":
+            continue
+        hardware = module.startswith("gauche_pin.hardware.") and module not in ALLOWED_HARDWARE
+        if module.startswith(EMULATOR_ONLY) or EMULATOR_NAMES & set(names) or hardware:
+            bad.append(f"{module}: {', '.join(names)}")
+    return bad
+
+
+def test_the_static_import_check_can_fail(tmp_path: Path) -> None:
+    probe = tmp_path / "gauche_pin" / "tasks" / "probe.py"
+    probe.parent.mkdir(parents=True)
+    for text in ("from ..hardware import Emulator\n",
+                 "def f():\n    from ..hardware.emulator import Emulator\n",
+                 "from ..simulation.dynamics import PlatformDynamics\n",
+                 "from ..hardware.remote import RemoteRobot\n"):
+        probe.write_text(text, encoding="utf-8")
+        assert _emulator_imports(probe, tmp_path) != [], text
+    probe.write_text("from ..hardware.interface import Robot\n", encoding="utf-8")
+    assert _emulator_imports(probe, tmp_path) == []
 
 
 def test_importing_the_interface_and_the_controllers_loads_no_physics() -> None:

@@ -33,6 +33,15 @@ def _all_params() -> list[type]:
 
 PARAMS = _all_params()
 
+REQUIRED: dict[str, dict[str, Any]] = {  # the classes whose fields have no default
+    "ObjectScene": {"object": "wooden_block", "tool_position": (0.0, -0.0225, 0.5249)},
+    "CrankScene": {"centre": (0.0, 0.03, 0.5099)},
+}
+
+
+def _default(cls: type) -> Any:
+    return cls(**REQUIRED.get(cls.__name__, {}))
+
 
 def test_the_parameter_classes_all_use_the_kit() -> None:
     names = {c.__name__ for c in PARAMS}
@@ -78,7 +87,7 @@ def test_the_bounds_cases_are_many() -> None:
 @pytest.mark.parametrize(("cls", "name"), CASES,
                          ids=[f"{c.__name__}.{n}" for c, n in CASES])
 def test_every_declared_bound_is_enforced_naming_the_key(cls: type, name: str) -> None:
-    default = cls()  # the defaults satisfy every bound and check
+    default = _default(cls)  # the defaults satisfy every bound and check
     b = bounds_of(cls, name)
     element, is_tuple, inner = _kind(cls, name)
     for kind, value in _violations(b, element is int):

@@ -392,9 +392,6 @@ def _pencil(l1: np.ndarray, l2: np.ndarray) -> tuple[np.ndarray | None, np.ndarr
     return _common_point(both), _common_plane(both)
 
 
-def _frozen(a: np.ndarray | None) -> np.ndarray | None:
-    """A read-only float copy, or None."""
-    return None if a is None else readonly(a)
 
 
 def _classify_rank5(N: np.ndarray, L: float, wtol: float) -> dict[str, Any]:
@@ -511,19 +508,19 @@ def _classify_lines(lines: np.ndarray, tol: float, L: float, search: bool) -> Li
         fields = {"type": "1"}
     recip = np.vstack([N[3:], N[:3]]).T if N.size else np.zeros((0, 6))
     recip = np.array([_unscale(v, L) for v in recip]).reshape(-1, 6)
-    met = tuple(_frozen(m) for m in fields.get("lines_met", ()))
+    met = tuple(readonly(m) for m in fields.get("lines_met", ()))
     return LineSetClass(
         type=fields["type"],
         rank=rank,
         lines=tuple(idx),
         variety_rank=r,
-        point=_frozen(fields.get("point")),
-        plane=_frozen(fields.get("plane")),
+        point=readonly(fields.get("point")),
+        plane=readonly(fields.get("plane")),
         lines_met=tuple(m for m in met if m is not None),
         pitch=fields.get("pitch"),
-        axis=_frozen(fields.get("axis")),
-        reciprocal=_frozen(recip),  # type: ignore[arg-type]
-        singular_values=_frozen(sv),  # type: ignore[arg-type]
+        axis=readonly(fields.get("axis")),
+        reciprocal=readonly(recip),  # type: ignore[arg-type]
+        singular_values=readonly(sv),  # type: ignore[arg-type]
         length=L,
         tol=tol,
     )
@@ -537,7 +534,7 @@ def _translated(c: LineSetClass, origin: np.ndarray) -> LineSetClass:
             return None
         out = np.array(x)
         out[3:] += np.cross(origin, x[:3])
-        return _frozen(out)
+        return readonly(out)
 
     plane = None
     if c.plane is not None:
@@ -548,11 +545,11 @@ def _translated(c: LineSetClass, origin: np.ndarray) -> LineSetClass:
         recip[:, 3:] += np.cross(origin, recip[:, :3])
     return dataclasses.replace(
         c,
-        point=None if c.point is None else _frozen(c.point + origin),
-        plane=_frozen(plane),
+        point=None if c.point is None else readonly(c.point + origin),
+        plane=readonly(plane),
         lines_met=tuple(x for x in (line(m) for m in c.lines_met) if x is not None),
         axis=line(c.axis),
-        reciprocal=_frozen(recip),  # type: ignore[arg-type]
+        reciprocal=readonly(recip),  # type: ignore[arg-type]
     )
 
 

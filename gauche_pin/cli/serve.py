@@ -20,7 +20,7 @@ import threading
 from typing import Any
 
 from ..errors import ConfigurationError
-from ..hardware.params import PRESETS
+from ..hardware.params import DEFAULT_PRESET, PRESETS
 
 
 def _emulator(args: argparse.Namespace) -> Any:
@@ -35,7 +35,7 @@ def _emulator(args: argparse.Namespace) -> Any:
         return (task.replace(**changes) if changes else task).make_robot()
     if args.seed is not None and args.seed < 0:
         raise ConfigurationError(f"must be ≥ 0, got {args.seed}", key="seed")
-    return Emulator.from_preset(args.preset or "shared_memory",
+    return Emulator.from_preset(args.preset or DEFAULT_PRESET,
                                 seed=0 if args.seed is None else args.seed)
 
 

@@ -174,9 +174,11 @@ class OrderPipeline:
             self.cursor = (self.cursor + 1) % depth
             self.history[self.cursor] = servo
             servo = self.history[(self.cursor - self.delay_steps) % depth, np.arange(6)]
-        # Every speed reaching here is within ±max_leg_speed: orders are
-        # saturated on sending and the position servo is clipped above.
-        return servo
+        # Orders are saturated when sent and the position servo is clipped
+        # above; the servo's own limit is enforced again here, whatever
+        # reaches it (§2.3: the jacks never exceed legs.max_speed).
+        vmax = self.max_speed
+        return np.clip(servo, -vmax, vmax)
 
     def _activate(self, order: _Order, step: int) -> None:
         self.active = order

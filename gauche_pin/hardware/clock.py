@@ -12,32 +12,12 @@ tolerance of the arithmetic).
 from __future__ import annotations
 
 import math
-from typing import Any
 
-import numpy as np
-
-from .._checks import as_scalar
-from ..errors import ConfigurationError
+from .._checks import as_seconds as seconds
 
 __all__ = ["StepClock", "seconds"]
 
 _SLACK = 1e-6  # [steps] a total this close below a whole step counts as it
-
-
-def seconds(value: Any, key: str = "duration") -> float:
-    """A duration [s] as a float ≥ 0: a real number (not a string, a bool or
-    an array).
-
-    Raises:
-        ConfigurationError: not a number, or negative.
-        NonFiniteError: NaN or infinite.
-    """
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise ConfigurationError(f"{key} must be a number of seconds, got {value!r}", key=key)
-    d = as_scalar(value, key)
-    if d < 0.0:
-        raise ConfigurationError(f"{key} must be ≥ 0 s, got {d!r}", key=key)
-    return d
 
 
 class StepClock:

@@ -50,6 +50,7 @@ from typing import Any, Literal
 import numpy as np
 import pinocchio as pin
 
+from .._checks import as_seed
 from ..errors import ConfigurationError
 from ..families import main_gauche
 from ..geometry import Geometry
@@ -110,7 +111,7 @@ class Emulator(Robot):
         self.params = params
         self._geometry = main_gauche() if geometry is None else geometry
         check_against_legs(params, self._geometry.legs)
-        self.seed = _seed(seed)
+        self.seed = as_seed(seed)
         self.rng = np.random.default_rng(self.seed)
         with _physics_dt_errors():
             self.dynamics = PlatformDynamics(
@@ -250,7 +251,7 @@ class Emulator(Robot):
         the move a real robot can do.)"""
         self._check_open()
         if seed is not None:
-            seed = _seed(seed)
+            seed = as_seed(seed)
         with _physics_dt_errors():
             self.dynamics.reset(pose)
         if seed is not None:
@@ -412,12 +413,6 @@ class Emulator(Robot):
 
 _NO_LEG = np.zeros(6, dtype=bool)
 _NO_LEG.flags.writeable = False
-
-
-def _seed(seed: Any) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ConfigurationError(f"seed must be an integer ≥ 0, got {seed!r}", key="seed")
-    return int(seed)
 
 
 @contextlib.contextmanager

@@ -49,20 +49,12 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import as_scalar, as_se3, frozen_array
+from .._checks import as_positive, as_se3, frozen_array
 from ..errors import ConfigurationError, MissingFileError, RobotClosedError, UnsafeMoveError
 from ..geometry import Geometry
 from ..spec import LegSpec
 
 __all__ = ["CommandStatus", "ForceCalibration", "Reading", "Robot"]
-
-
-def _positive(value: Any, name: str, unit: str) -> float:
-    """A finite float > 0, else ConfigurationError naming ``name``."""
-    x = as_scalar(value, name)
-    if not x > 0.0:
-        raise ConfigurationError(f"must be > 0 {unit}, got {value!r}", key=name)
-    return x
 
 
 class _ForceWatch:
@@ -426,15 +418,15 @@ class Robot(abc.ABC):
         target_pose = g.nominal_pose if pose is None else as_se3(pose)
         rho = g.leg_lengths(target_pose)
         g.check_stroke(rho)  # StrokeLimitError, before anything moves
-        tol = _positive(2.0 * legs.length_count if tolerance is None else tolerance,
+        tol = as_positive(2.0 * legs.length_count if tolerance is None else tolerance,
                         "tolerance", "m")
-        fmax = _positive(0.5 * legs.sensor_range if force_limit is None else force_limit,
+        fmax = as_positive(0.5 * legs.sensor_range if force_limit is None else force_limit,
                          "force_limit", "N")
-        vmax = _positive(0.5 * legs.max_speed if speed is None else speed, "speed", "m/s")
+        vmax = as_positive(0.5 * legs.max_speed if speed is None else speed, "speed", "m/s")
         if vmax > legs.max_speed:
             raise ConfigurationError(f"must not exceed the jacks' {legs.max_speed:g} m/s, got "
                                      f"{vmax!r}", key="speed")
-        duration = _positive(timeout, "timeout", "s")
+        duration = as_positive(timeout, "timeout", "s")
         watch = _ForceWatch(self, fmax)
         period = self.link_period
         settle = max(4.0 * period, self.order_latency + 2.0 * period)  # [s] after each stop
@@ -493,6 +485,16 @@ class Robot(abc.ABC):
     def __enter__(self) -> Robot:
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, kind: type[BaseException] | None, value: BaseException | None,
+                 traceback: object) -> None:
+        """Close; when the block raised, a failure to close (a lost link)
+        does not replace that exception: it is chained to it instead."""
+        if kind is None:
+            self.close()
+            return
+        try:
+            self.close()
+        except Exception as failure:  # the block's exception is the one to see
+            if value is not None:
+                value.add_note(f"and closing the robot failed too: {failure!r}")
 

@@ -57,7 +57,8 @@ often than ``queue_service_period``, or only when they change, to avoid it.
 **Times** (``link_period``, ``link_latency``, ``queue_service_period``,
 ``leg_delays``) are counted in physics steps: each must be a whole multiple of
 ``physics_dt`` (within 1e-9 s), else :class:`ConfigurationError`. Pure delays
-are at most :data:`MAX_LEG_DELAY` = 10 s.
+are at most 10 s (the bound declared on ``leg_delays``; the delay line holds
+one speed per physics step).
 
 **Names.** ``name`` is the preset the parameters come from, with
 ``"+overrides"`` appended when fields were changed (``preset("serial_link",
@@ -72,11 +73,11 @@ import dataclasses
 from pathlib import Path
 from typing import Any
 
-from .._config import Params, build, load_toml, param
+from .._config import Params, build, load_toml, param, validate
 from ..errors import ConfigurationError
 from ..spec import LegSpec
 
-__all__ = ["PRESETS", "EmulatorParams", "check_against_legs", "preset"]
+__all__ = ["DEFAULT_PRESET", "PRESETS", "EmulatorParams", "check_against_legs", "preset"]
 
 @dataclasses.dataclass(frozen=True)
 class EmulatorParams(Params):
@@ -139,11 +140,12 @@ class EmulatorParams(Params):
     damper_damping: float = param(100.0, unit="N·s/m", ge=0.0)
 
     def __post_init__(self) -> None:
+        validate(self)  # types and bounds first: the name compares the values
         if self.name == "":  # not given: the ideal preset's defaults, overridden or not
             overridden = any(getattr(self, f.name) != f.default
                              for f in dataclasses.fields(self) if f.name != "name")
             object.__setattr__(self, "name", "ideal" + _OVERRIDDEN if overridden else "ideal")
-        super().__post_init__()
+        self.check()
 
     def check(self) -> None:
         """Cross-field checks: times in whole physics steps, a glitch range,
@@ -213,10 +215,6 @@ def _build(base: EmulatorParams, overrides: dict[str, Any], source: str | None,
         values["name"] = base.name + _OVERRIDDEN
     return build(base, values, source, prefix)
 
-
-MAX_LEG_DELAY = 10.0
-"""Longest accepted pure delay of a jack [s] (§4.5's delay is a fraction of a
-second; the delay line holds one speed per physics step)."""
 
 _TIME_TOLERANCE = 1e-9  # [s]: how far a period may be from a whole number of physics steps
 
@@ -300,6 +298,11 @@ every 20 ms and 80 ms, slower than the link carries them, so that an order
 per link period stacks into a permanent backlog and orders are lost (see
 the module docstring)."""
 _PRESET_VALUES.update(PRESETS)
+
+
+DEFAULT_PRESET = "shared_memory"
+"""The preset a task or ``gauche-pin serve`` uses unless told: the link the
+report found best (§2.3)."""
 
 
 def preset(name: str, **overrides: Any) -> EmulatorParams:

@@ -107,8 +107,6 @@ MAX_PAYLOAD_OFFSET = 1.0
 
 GRAVITY = np.array([0.0, 0.0, -9.81])  # [m/s²]
 
-STALL_FRACTION = 0.97
-"""The jacks' current limit stalls them at this fraction of the force limit."""
 
 STABILITY_MARGIN = 0.9
 """The step ``dt`` must stay below this fraction of the semi-implicit Euler
@@ -209,7 +207,7 @@ class PlatformDynamics:
         self._k = geometry.damper_stiffness
         self._c = self.params.damper_damping
         self._fmax = geometry.legs.max_force  # the jacks' force limit (§2.3)
-        self._fstop = STALL_FRACTION * self._fmax
+        self._fstop = geometry.legs.stall_fraction * self._fmax
         self._dt = self.params.dt
         # The jack's own range: the leg stroke less the damper travel at each
         # end (as in the URDF), so that ρ = jack + δ stays within the stroke.

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import abc
 import dataclasses
-from typing import TYPE_CHECKING, Any, ClassVar, Literal
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
@@ -30,7 +30,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..geometry import Geometry
     from .contact import Contact
 
-__all__ = ["SCENES", "CrankScene", "ObjectScene", "Scene"]
+__all__ = ["SCENES", "CrankScene", "ObjectScene", "Scene", "check_object"]
 
 SCENES: dict[str, type[Scene]] = {}
 """Scene classes by ``kind``."""
@@ -78,6 +78,16 @@ class Scene(abc.ABC):
         return build(SCENES[kind], values, prefix="scene.")
 
 
+def check_object(name: str, key: str = "object") -> None:
+    """Refuse an object that is not one of :data:`~.outline.OUTLINES`.
+
+    Raises:
+        ConfigurationError: naming ``key``, the value and the known objects.
+    """
+    if name not in OUTLINES:
+        raise ConfigurationError(f"must be one of {', '.join(OUTLINES)}, got {name!r}", key=key)
+
+
 @dataclasses.dataclass(frozen=True)
 class ObjectScene(Scene, Params):
     """A planar object fixed on the platform, a tool fixed in space (§2.5).
@@ -92,10 +102,13 @@ class ObjectScene(Scene, Params):
     """
 
     kind: ClassVar[str] = "object"
-    object: Literal["contactor_coil", "wooden_block", "flat_spanner"] = "wooden_block"
-    tool_position: tuple[float, float, float] = (0.0, -0.0225, 0.5249)
+    object: str
+    tool_position: tuple[float, float, float] = param(unit="m")
     r_tool: float = param(2e-3, unit="m", gt=0.0, le=0.02)
     tool_stiffness: float = param(2e4, unit="N/m", ge=1e2, le=1e7)
+
+    def check(self) -> None:
+        check_object(self.object)
 
     @property
     def outline(self) -> Outline:
@@ -121,7 +134,7 @@ class CrankScene(Scene, Params):
     """
 
     kind: ClassVar[str] = "crank"
-    centre: tuple[float, float, float] = (0.0, 0.03, 0.5099)
+    centre: tuple[float, float, float] = param(unit="m")
     radius: float = param(0.03, unit="m", gt=0.0, le=0.5)
     friction_torque: float = param(0.02, unit="N·m", ge=0.0, le=1.0)
     stiffness: float = param(1e5, unit="N/m", ge=1e3, le=1e7)

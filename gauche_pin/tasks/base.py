@@ -44,7 +44,7 @@ from ..control.cycle import QPController
 from ..errors import ConfigurationError
 from ..geometry import Geometry
 from ..hardware.interface import Robot
-from ..hardware.params import PRESETS, EmulatorParams, from_mapping
+from ..hardware.params import DEFAULT_PRESET, PRESETS, EmulatorParams, from_mapping
 from ..hardware.truth import SupportsTruth
 from .log import RunLog
 
@@ -79,7 +79,7 @@ class TaskParams(Params):
     """
 
     name: str = ""
-    preset: str = "shared_memory"
+    preset: str = DEFAULT_PRESET
     seed: int = param(0, ge=0, lt=2**63)
     max_time: float = param(1800.0, unit="s", gt=0.0, le=86400.0)
     calibration: Literal["exact", "none"] = "exact"

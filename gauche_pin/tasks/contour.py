@@ -19,7 +19,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -30,7 +30,7 @@ from ..errors import ConfigurationError
 from ..geometry import Geometry
 from ..hardware.interface import Robot
 from ..simulation.outline import OUTLINES
-from ..simulation.scene import ObjectScene
+from ..simulation.scene import ObjectScene, check_object
 from .base import TaskParams
 from .following import FollowingTask, tool_on_object
 from .hooks.linefit import LineFit
@@ -75,7 +75,7 @@ class ContourParams(TaskParams):
     preset, seed, max_time, calibration).
     """
 
-    object: Literal["contactor_coil", "wooden_block", "flat_spanner"] = "wooden_block"
+    object: str = "wooden_block"
     start: tuple[float, float] = param((0.0, -0.0225), unit="m")
     tool_height: float = param(0.015, unit="m")
     stop_distance: float = param(0.2, unit="m", gt=0.0, le=10.0)
@@ -89,6 +89,7 @@ class ContourParams(TaskParams):
 
     def check(self) -> None:
         super().check()
+        check_object(self.object)
         outline = OUTLINES[self.object]()
         if not outline.z_min <= self.tool_height <= outline.z_max:
             raise ConfigurationError(

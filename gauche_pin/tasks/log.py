@@ -29,10 +29,15 @@ Columns of a contour or crank run (SI units; world axes unless said):
 ``cycle``         controller cycle time [s]
 ================  ==========================================================
 
-Metadata keys written by the tasks: ``task`` (kind), ``name``, ``object``,
-``preset``, ``seed``, ``force_setpoint`` [N], ``speed`` [m/s],
-``tool_position`` [m], ``contact_threshold`` [N], ``duration`` [s] (the
-simulated time), ``wall_time`` [s], ``stop`` (why the run ended).
+Metadata keys written by the tasks: ``task`` (kind), ``name``, ``source``
+(the task file), ``robot`` (the robot's ``describe()``: ``robot``, and an
+emulator's ``preset``, ``seed`` and ``scene``, a remote robot's
+``address``, ``mode``, ``server`` and measured ``link_latency_ms``),
+``force_setpoint`` [N], ``speed`` [m/s], ``contact_threshold`` [N],
+``duration`` [s] (robot time), ``wall_time`` [s], ``stop`` (why the run
+ended), and each task's own: a contour's ``object``, ``tool_position`` [m],
+``r_tool`` [m], ``tool_height`` [m]; a crank's ``centre`` [m] and
+``radius`` [m].
 """
 
 from __future__ import annotations

@@ -240,7 +240,9 @@ def _contour_axes(ax: Any, title: str) -> None:
 def _about(log: RunLog) -> str:
     """The object and the robot's link preset (an emulator's) of a run."""
     robot = log.metadata.get("robot")
-    preset = robot.get("preset") if isinstance(robot, dict) else None
+    robot = robot if isinstance(robot, dict) else {}
+    server = robot.get("server")  # a remote robot's: what it serves
+    preset = robot.get("preset") or (server.get("preset") if isinstance(server, dict) else None)
     what = [str(x) for x in (log.metadata.get("object"), preset) if x]
     return f"\n{', '.join(what)}" if what else ""
 

@@ -41,10 +41,10 @@ PRINTED_TABLE_CM = np.array(
 )
 
 #: Height of the platform joint plane below the platform centre C [m]
-#: (REPRODUCTION.md: forced by K_rx = 135151 and K_x,ry = 1472 in §4.2).
+#: (docs/conventions.md: forced by K_rx = 135151 and K_x,ry = 1472 in §4.2).
 MAIN_GAUCHE_JOINT_DEPTH = 3.57 * CM
 
-#: Height of C above the base at the nominal pose [m] (REPRODUCTION.md).
+#: Height of C above the base at the nominal pose [m] (docs/conventions.md).
 MAIN_GAUCHE_NOMINAL_HEIGHT = 50.99 * CM
 
 #: Nominal height used by the report's chapter 3 tests (Table 3.1) [m].
@@ -72,7 +72,7 @@ def main_gauche(as_printed: bool = False) -> Geometry:
     Args:
         as_printed: if False (default), the reconciled geometry that
             reproduces the report's chapter 4 and 5 figures (see
-            REPRODUCTION.md): the table is made exactly 3-fold symmetric by
+            docs/conventions.md): the table is made exactly 3-fold symmetric by
             rotating legs 3 and 4 by ±120° (A1/A6 become (±9.758, 9.098) cm
             instead of the printed (±9.700, 9.100)), the platform joints sit
             3.57 cm below C, and the nominal pose is C at z = 50.99 cm. If

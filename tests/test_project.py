@@ -97,19 +97,31 @@ def test_the_package_finds_its_urdf_outside_the_source_tree(tmp_path: Path) -> N
     assert Path(path).is_file() and nq == "31"
 
 
-def test_readme_python_tour_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """The README's Python examples are executed as written, from a scratch
-    folder holding the task files (they write their outputs there)."""
+def test_readme_examples_print_what_the_readme_shows(tmp_path: Path,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every Python example of the README is a doctest (a ```pycon block):
+    they run in order, as one session, from a scratch folder holding the
+    task files, and each prints exactly what the README shows."""
+    import doctest
     import re
 
     monkeypatch.chdir(tmp_path)
     (tmp_path / "controllers").symlink_to(ROOT / "controllers")
     text = (ROOT / "README.md").read_text(encoding="utf-8")
-    blocks = re.findall(r"```python\n(.*?)```", text, re.S)
-    assert blocks
-    namespace: dict = {}
-    for block in blocks:
-        exec(compile(block, "README.md", "exec"), namespace)
+    assert "```python" not in text, "a README example that is not a tested ```pycon block"
+    blocks = [(m.group(1), text.count("\n", 0, m.start()) + 1)
+              for m in re.finditer(r"```pycon\n(.*?)```", text, re.S)]
+    assert len(blocks) >= 5
+    parser = doctest.DocTestParser()
+    runner = doctest.DocTestRunner(optionflags=doctest.NORMALIZE_WHITESPACE)
+    globs: dict = {}
+    failures = []
+    for block, line in blocks:
+        test = parser.get_doctest(block, globs, f"README.md:{line}", "README.md", line)
+        outcome = runner.run(test, out=failures.append, clear_globs=False)
+        assert outcome.attempted > 0
+        globs = test.globs  # a DocTest copies its globals: carry them to the next block
+    assert not failures, "".join(failures)
 
 
 def test_every_subpackage_is_packaged() -> None:

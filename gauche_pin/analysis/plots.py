@@ -114,7 +114,7 @@ REPORT_FIGURES: tuple[ReportFigure, ...] = (
 )
 """The report's atlas figures (about the nominal pose of the reconciled
 geometry). The ±8 cm grids are the report's ``linspace(-8, 8, 20)``
-(REPRODUCTION.md); the others' resolutions are not stated and are ours."""
+(docs/conventions.md); the others' resolutions are not stated and are ours."""
 
 
 def report_figure(number: str) -> ReportFigure:

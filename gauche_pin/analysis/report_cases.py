@@ -8,7 +8,7 @@ the base joints are known; the platform joints are where the leg pairs
 meet; the rotation is a Kabsch fit):
 
 * the **Fichter** singularity (§5.4.1.2) is the main gauche itself at
-  ψ = 90° (REPRODUCTION.md), with the printed rows in leg order
+  ψ = 90° (docs/conventions.md), with the printed rows in leg order
   5, 6, 4, 3, 1, 2;
 * the **60°-regular SSM** (§5.4.1.1) is not the main gauche (its
   n_z = 0.989813): a regular layout whose radial legs all meet one point at

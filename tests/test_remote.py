@@ -9,7 +9,10 @@ carries.
 
 from __future__ import annotations
 
+import errno
+import gc
 import json
+import logging
 import os
 import selectors
 import signal
@@ -17,6 +20,7 @@ import socket
 import struct
 import subprocess
 import sys
+import threading
 import time
 import tty
 import zlib
@@ -72,6 +76,7 @@ from gauche_pin.hardware.protocol import (
     encode_sample,
     encode_truth_request,
 )
+from gauche_pin.hardware.server import MAX_HELLO, MAX_PENDING
 from gauche_pin.hardware.streams import FdStream, SocketStream, read_frame
 from gauche_pin.tasks import load_task
 
@@ -162,11 +167,12 @@ def test_each_frame_error_has_its_code(data, code):
     (lambda: decode_json(b"{"), "json"),
     (lambda: decode_json(b"[1]"), "json"),
     (lambda: decode_json(b"\xff"), "json"),
+    (lambda: decode_json(b"[" * 60000), "json"),
     (lambda: geometry_from_dict({"name": "x"}), "json"),
     (lambda: truth_from_dict([]), "json"),
 ], ids=["sample size", "order size", "ack size", "advance size", "error size", "payload size",
         "sequence", "int32", "truth request", "velocity", "negative count", "count",
-        "bad json", "not an object", "not utf-8", "geometry", "truth"])
+        "bad json", "not an object", "not utf-8", "nesting bomb", "geometry", "truth"])
 def test_each_payload_error_has_its_code(call, code):
     with pytest.raises(ProtocolError) as info:
         call()
@@ -205,15 +211,20 @@ def test_a_frame_incomplete_past_its_timeout_or_at_the_end_is_truncated():
 
 def test_frames_cross_a_pty_as_over_a_serial_line():
     master, slave = os.openpty()
+    tty.setraw(slave)
+    writer, reader = FdStream(master), FdStream(slave)
     try:
-        tty.setraw(slave)
         frames = [encode_frame(Msg.SAMPLE, 0, encode_sample(a_sample(k))) for k in range(5)]
-        FdStream(master).write(b"".join(frames))
+        writer.write(b"".join(frames), timeout=2.0)
         for data in frames:
-            assert read_frame(FdStream(slave), idle_timeout=2.0) == decode_frame(data)
+            assert read_frame(reader, idle_timeout=2.0) == decode_frame(data)
+        with pytest.raises(TimeoutError):
+            read_frame(reader, idle_timeout=0.05)
+        reader.shutdown()  # from any thread: a blocked reader sees the end of the stream
+        assert read_frame(reader, idle_timeout=2.0) is None
     finally:
-        os.close(master)
-        os.close(slave)
+        writer.close()
+        reader.close()
 
 
 def test_the_link_errors_pickle():
@@ -324,6 +335,12 @@ BEFORE_HELLO = {
         {"protocol": 0, "token": t})), "version", "protocol 0"),
     "order first": (lambda t: encode_frame(Msg.VELOCITY, 1, encode_order([0] * 6)),
                     "unexpected", "HELLO"),
+    "nesting bomb": (lambda t: encode_frame(Msg.HELLO, 1, b"[" * 60000), "length",
+                     str(MAX_HELLO)),
+    "nesting bomb within the limit": (lambda t: encode_frame(Msg.HELLO, 1, b"[" * 1020),
+                                      "json", "nested too deep"),
+    "hello numbered 0": (lambda t: encode_frame(Msg.HELLO, 0, encode_json(
+        {"protocol": VERSION, "token": t})), "unexpected", "sequence number 0"),
 }
 
 
@@ -348,6 +365,7 @@ IN_SESSION = {
     "short order": (Msg.VELOCITY, b"\0" * 10, "length", ["24", "10"]),
     "reply as request": (Msg.SAMPLE, encode_sample(a_sample()), "unexpected", ["SAMPLE"]),
     "second hello": (Msg.HELLO, b"{}", "unexpected", ["HELLO"]),
+    "request numbered 0": (Msg.READ, b"", "unexpected", ["READ", "sequence number 0"]),
 }
 
 
@@ -355,8 +373,8 @@ IN_SESSION = {
 def test_bad_input_in_a_session_is_refused_and_the_server_goes_on(server, case):
     kind, payload, code, named = IN_SESSION[case]
     with connect(server) as sock:
-        hello(sock, server.token)
-        sock.sendall(encode_frame(kind, 2, payload))
+        assert hello(sock, server.token)["watchdog_ticks"] == 0  # lock-step: none
+        sock.sendall(encode_frame(kind, 0 if "numbered 0" in case else 2, payload))
         text = expect_error_and_close(sock, code)
         assert all(n in text for n in named), text
     still_serves(server)
@@ -445,7 +463,7 @@ def test_a_server_may_withhold_the_truth():
 # -- lock-step determinism -----------------------------------------------------------------
 
 
-def _joint_position_loop(robot, cycles: int) -> list[tuple]:
+def _joint_position_loop(robot, cycles: int, between=None) -> list[tuple]:
     g = robot.geometry
     goal = g.leg_lengths(pin.SE3(pin.exp3(np.array([0.0, 0.03, 0.02])),
                                  g.nominal_pose.translation + (0.01, -0.01, 0.015)))
@@ -460,8 +478,21 @@ def _joint_position_loop(robot, cycles: int) -> list[tuple]:
         command = controller.update(reading)
         status = robot.command_velocity(command.rho_dot)
         out.append((robot.time, reading, command.rho_dot, status, robot.lost_orders))
+        if between is not None:
+            between(k)
         robot.advance(robot.link_period)
     return out
+
+
+def assert_same_runs(local: list[tuple], far: list[tuple]) -> None:
+    for (t1, r1, c1, s1, l1), (t2, r2, c2, s2, l2) in zip(local, far, strict=True):
+        assert t1 == t2 and r1.t == r2.t and l1 == l2
+        for name in ("leg_lengths", "leg_forces", "leg_length_counts", "leg_force_counts",
+                     "force_saturated", "stalled", "slipped"):
+            assert np.array_equal(getattr(r1, name), getattr(r2, name)), name
+        assert np.array_equal(c1, c2)
+        assert (s1.t, s1.kind, s1.dropped) == (s2.t, s2.kind, s2.dropped)
+        assert np.array_equal(s1.sent, s2.sent) and np.array_equal(s1.saturated, s2.saturated)
 
 
 @pytest.mark.parametrize("preset, cycles", [("shared_memory", 300), ("serial_link", 120)])
@@ -473,14 +504,7 @@ def test_a_controller_in_lockstep_is_bit_identical_to_in_process(preset, cycles)
         assert remote.order_latency == Emulator.from_preset(preset).order_latency
         far = _joint_position_loop(remote, cycles)
     assert any(status.dropped for *_, status, _ in local)  # the queue's backlog
-    for (t1, r1, c1, s1, l1), (t2, r2, c2, s2, l2) in zip(local, far, strict=True):
-        assert t1 == t2 and r1.t == r2.t and l1 == l2
-        for name in ("leg_lengths", "leg_forces", "leg_length_counts", "leg_force_counts",
-                     "force_saturated", "stalled", "slipped"):
-            assert np.array_equal(getattr(r1, name), getattr(r2, name)), name
-        assert np.array_equal(c1, c2)
-        assert (s1.t, s1.kind, s1.dropped) == (s2.t, s2.kind, s2.dropped)
-        assert np.array_equal(s1.sent, s2.sent) and np.array_equal(s1.saturated, s2.saturated)
+    assert_same_runs(local, far)
 
 
 def test_the_ideal_preset_differs_by_the_counts_the_wire_carries():
@@ -510,10 +534,10 @@ def test_reset_is_a_move_over_the_wire():
     g = main_gauche()
     pose = pin.SE3(pin.exp3(np.array([0.01, -0.005, 0.01])),
                    g.nominal_pose.translation + (0.004, -0.003, 0.006))
-    # no saturated readings: reset refuses to go on after one
-    local_emu = Emulator.from_preset("shared_memory", seed=4, saturation_rate=0.0)
+    # the shared-memory preset's saturated glitches: reset stops only on two in a row
+    local_emu = Emulator.from_preset("shared_memory", seed=4)
     local = local_emu.reset(pose)
-    emu = Emulator.from_preset("shared_memory", seed=4, saturation_rate=0.0)
+    emu = Emulator.from_preset("shared_memory", seed=4)
     with RobotServer(emu) as srv, RemoteRobot(srv.address, srv.token) as remote:
         with pytest.raises(StrokeLimitError):
             remote.reset(pin.SE3(np.eye(3), g.nominal_pose.translation + (0.0, 0.0, 0.5)))
@@ -563,6 +587,365 @@ def wait_inactive(srv: RobotServer) -> None:
     while srv.active:
         assert time.monotonic() < deadline, "the session did not end"
         time.sleep(0.01)
+
+
+# -- hardening: watchdog, timeouts, limits, shutdown, transports ---------------------------
+
+
+def next_frame(stream, deadline: float, skip_samples: bool = True):
+    """The next frame before ``deadline`` (monotonic), pushed SAMPLEs skipped;
+    None at the end of the stream."""
+    while True:
+        left = deadline - time.monotonic()
+        assert left > 0.0, "no frame in time"
+        try:
+            frame = read_frame(stream, idle_timeout=left)
+        except TimeoutError:
+            raise AssertionError("no frame in time") from None
+        if frame is None or not (skip_samples and frame.kind == Msg.SAMPLE and frame.seq == 0):
+            return frame
+
+
+def legs_stand_still(srv: RobotServer, emu: Emulator) -> bool:
+    """Whether the jacks are still once the queue has had time to serve the stop."""
+    deadline = time.monotonic() + 5.0
+    while time.monotonic() < deadline:
+        with srv.served.lock:
+            if srv.mode == "lockstep":
+                emu.advance(0.2)
+            if np.all(emu.truth().jack_speeds == 0.0):
+                return True
+        time.sleep(0.05)
+    return False
+
+
+@pytest.fixture
+def free_server():
+    emu = Emulator.from_preset("shared_memory", seed=8)
+    with RobotServer(emu, mode="free", watchdog_periods=16, frame_timeout=0.5) as srv:
+        yield srv
+
+
+def test_the_watchdog_stops_the_legs_of_a_silent_client(free_server):
+    """HELLO, full speed, then silence with the connection open: the watchdog
+    stops the legs after 16 link periods (0.256 s), answers ERROR "watchdog"
+    and frees the robot."""
+    srv, emu = free_server, free_server.robot
+    with connect(srv) as sock:
+        welcome = hello(sock, srv.token)
+        assert welcome["watchdog_ticks"] == 16 * welcome["link_period_ticks"]
+        watchdog = welcome["watchdog_ticks"] * welcome["tick_period"]
+        with srv.served.lock:
+            before = emu.truth().jack_lengths
+        sock.sendall(encode_frame(Msg.VELOCITY, 2, encode_order([2047] * 6)))
+        stream = SocketStream(sock)
+        silent_from = time.monotonic()
+        assert next_frame(stream, silent_from + 2.0).kind == Msg.ORDER_ACK
+        frame = next_frame(stream, silent_from + 3.0)
+        waited = time.monotonic() - silent_from
+        assert frame is not None and frame.kind == Msg.ERROR
+        code, text = decode_error(frame.payload)
+        assert code == "watchdog" and "16 link periods" in text, text
+        assert watchdog * 0.9 < waited < watchdog + 1.5
+        assert next_frame(stream, time.monotonic() + 5.0) is None  # closed
+    assert srv.watchdog_stops == 1 and not srv.active
+    assert legs_stand_still(srv, emu)
+    with srv.served.lock:
+        travel = np.abs(emu.truth().jack_lengths - before).max()
+    # at most the jacks' speed for the watchdog time, the queue's latency and a margin
+    assert 0.0 < travel < LEGS.max_speed * (watchdog + emu.order_latency + 1.0)
+    still_serves(srv)
+
+
+def test_a_slow_but_healthy_remote_robot_keeps_its_session(free_server):
+    srv = free_server
+    with RemoteRobot(srv.address, srv.token) as robot:
+        assert robot.watchdog == pytest.approx(16 * 0.016)
+        robot.command_velocity(np.full(6, 1e-4))  # the legs move
+        for _ in range(6):  # slower than the link, faster than the watchdog
+            time.sleep(0.6 * robot.watchdog)
+            robot.read()
+        robot.advance(4 * robot.watchdog)  # a long wait is a call throughout
+        robot.stop()
+        time.sleep(4 * robot.watchdog)  # no call, but the legs stand still
+        robot.command_velocity(np.full(6, 1e-4))
+        assert srv.watchdog_stops == 0 and srv.active
+        time.sleep(3 * robot.watchdog)  # hung with its legs moving
+        with pytest.raises(LinkError) as info:
+            robot.read()
+        assert info.value.reason == "watchdog"
+    assert srv.watchdog_stops == 1
+    assert legs_stand_still(srv, srv.robot)
+
+
+def test_a_client_that_stops_reading_is_cut_off_and_its_legs_stopped():
+    emu = Emulator.from_preset("shared_memory", seed=6)
+    with RobotServer(emu, send_timeout=0.3) as srv:
+        sock = socket.socket()
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+        with sock:
+            sock.connect(("127.0.0.1", srv.port))
+            hello(sock, srv.token)
+            sock.sendall(encode_frame(Msg.VELOCITY, 2, encode_order([800] * 6)))
+            sock.setblocking(False)
+            request = encode_frame(Msg.TRUTH, 3, encode_truth_request(1))
+            deadline = time.monotonic() + 10.0
+            while srv.active and time.monotonic() < deadline:  # ask, never read
+                try:
+                    sock.send(request * 64)
+                except BlockingIOError:
+                    time.sleep(0.01)
+                except OSError:  # the server gave up on us
+                    break
+            wait_inactive(srv)
+        assert legs_stand_still(srv, emu)
+        still_serves(srv)
+
+
+def test_a_failure_of_the_server_closes_only_its_connection(server, monkeypatch, caplog,
+                                                            capfd):
+    def broken(frame):
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(server, "_check_hello", broken)
+    with caplog.at_level(logging.DEBUG, logger="gauche_pin.hardware.server"), \
+            connect(server) as sock:
+        sock.sendall(_ok_hello(server.token))
+        assert "RuntimeError" in expect_error_and_close(sock, "internal")
+    errors = [r for r in caplog.records if r.levelno >= logging.ERROR]
+    assert len(errors) == 1 and "a bug" in errors[0].getMessage()
+    assert "Traceback" not in capfd.readouterr().err
+    monkeypatch.undo()
+    still_serves(server)
+
+
+def test_an_advance_waits_in_proportion_to_its_ticks(server):
+    with RemoteRobot(server.address, server.token, timeout=0.1) as robot:
+        robot.advance(6.0)  # 6000 ticks: longer than 0.1 s to emulate
+        assert robot.time == pytest.approx(6.0)
+
+
+def test_a_lost_reply_ends_the_link_cleanly(server, monkeypatch):
+    advance = server.served.advance
+
+    def slow(payload):
+        time.sleep(0.6)
+        return advance(payload)
+
+    robot = RemoteRobot(server.address, server.token, timeout=0.2)
+    robot.command_velocity(np.full(6, 0.001))
+    monkeypatch.setattr(server.served, "advance", slow)
+    with pytest.raises(LinkTimeoutError):
+        robot.advance(robot.link_period)
+    time.sleep(0.6)  # the late reply has come, and is not taken for another's
+    for call in (robot.read, lambda: robot.advance(robot.link_period)):
+        with pytest.raises(LinkError) as info:
+            call()
+        assert info.value.reason == "timeout"
+    wait_inactive(server)  # the link ended: the server stopped the legs
+    robot.close()
+    monkeypatch.undo()
+    assert legs_stand_still(server, server.robot)
+    still_serves(server)
+
+
+def test_a_remote_robot_runs_over_a_pty_as_over_a_serial_line():
+    local = _joint_position_loop(Emulator.from_preset("shared_memory", seed=12), 60)
+    master, slave = os.openpty()
+    tty.setraw(master)
+    path = os.ttyname(slave)
+    with RobotServer(Emulator.from_preset("shared_memory", seed=12)) as srv:
+        srv.serve_stream(FdStream(master, "pty"))
+        try:
+            with RemoteRobot(f"serial:{path}", srv.token) as remote:
+                assert remote.address == f"serial:{path}"
+                far = _joint_position_loop(remote, 60)
+        finally:
+            os.close(slave)
+        wait_inactive(srv)
+    assert_same_runs(local, far)
+
+
+class FlakyListener:
+    """A listening socket whose first accepts fail as under EMFILE."""
+
+    def __init__(self, sock: socket.socket, failures: int) -> None:
+        self.sock, self.failures = sock, failures
+
+    def fileno(self) -> int:
+        return self.sock.fileno()
+
+    def accept(self):
+        if self.failures:
+            self.failures -= 1
+            raise OSError(errno.EMFILE, "Too many open files")
+        return self.sock.accept()
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def test_accepting_survives_transient_errors(server, caplog):
+    server._listener = FlakyListener(server._listener, 3)
+    with caplog.at_level(logging.WARNING, logger="gauche_pin.hardware.server"):
+        with RemoteRobot(server.address, server.token, timeout=3.0) as robot:
+            robot.advance(robot.link_period)
+    assert server._listener.failures == 0
+    assert sum("Too many open files" in r.getMessage() for r in caplog.records) == 1
+
+
+def test_connections_before_hello_are_limited_and_refused_without_a_thread(server):
+    silent = [connect(server) for _ in range(MAX_PENDING)]
+    try:
+        deadline = time.monotonic() + 5.0
+        while server._pending < MAX_PENDING:
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+        threads = threading.active_count()
+        for _ in range(3):
+            with connect(server) as sock:
+                start = time.monotonic()
+                assert "too many" in expect_error_and_close(sock, "busy")
+                assert time.monotonic() - start < 1.0  # at once, not after a HELLO timeout
+        assert threading.active_count() <= threads
+    finally:
+        for sock in silent:
+            sock.close()
+    deadline = time.monotonic() + 5.0
+    while server._pending:  # their threads see the ends of their streams
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    still_serves(server)
+
+
+def test_closing_the_server_mid_advance_closes_the_robot_after_the_session():
+    emu = Emulator.from_preset("shared_memory", seed=9)
+    inside: set[int] = set()
+    overlaps = []
+    advance, close = emu.advance, emu.close
+
+    def watched_advance(duration):
+        inside.add(threading.get_ident())
+        try:
+            advance(duration)
+        finally:
+            inside.discard(threading.get_ident())
+
+    def watched_close():
+        overlaps.append(inside - {threading.get_ident()})
+        close()
+
+    emu.advance, emu.close = watched_advance, watched_close
+    srv = RobotServer(emu, owns_robot=True).start()
+    with connect(srv) as sock:
+        welcome = hello(sock, srv.token)
+        sock.sendall(encode_frame(Msg.ADVANCE, 2, encode_advance(welcome["max_advance_ticks"])))
+        time.sleep(0.3)
+        assert inside  # in the middle of 60 s of robot time
+        start = time.monotonic()
+        srv.close()
+        assert time.monotonic() - start < 3.0  # the ADVANCE stopped at a link period
+    assert emu.closed and overlaps == [set()]
+    assert 0.0 < emu.time < 60.0
+
+
+def test_free_running_stops_wait_for_the_clock():
+    """A stop that finds the queue full is sent again one link period later
+    on the robot's clock, which only the clock thread advances -- at the end
+    of a session and when the server closes."""
+    for ending in ("disconnect", "server closes"):
+        emu = Emulator.from_preset("shared_memory", seed=10, queue_service_period=0.5)
+        stops, advancers = [], set()
+        advance, command = emu.advance, emu.command_velocity
+
+        def watched_advance(duration, advance=advance, advancers=advancers):
+            advancers.add(threading.current_thread().name)
+            advance(duration)
+
+        def watched_command(v, emu=emu, command=command, stops=stops):
+            status = command(v)
+            if not np.any(v):
+                stops.append((emu.time, status.dropped))
+            return status
+
+        emu.advance, emu.command_velocity = watched_advance, watched_command
+        srv = RobotServer(emu, mode="free").start()
+        try:
+            with connect(srv) as sock:
+                hello(sock, srv.token)
+                for k in range(6):  # the queue (4 deep, one order per 0.5 s) fills up
+                    sock.sendall(encode_frame(Msg.VELOCITY, 2 + k, encode_order([300] * 6)))
+                    assert next_frame(SocketStream(sock), time.monotonic() + 2.0).kind \
+                        == Msg.ORDER_ACK
+                if ending == "server closes":
+                    srv.close()
+            wait_inactive(srv)
+        finally:
+            srv.close()
+        assert advancers == {"robot-server-clock"}, ending
+        assert stops[0][1] and not stops[-1][1] and all(d for _, d in stops[:-1]), (ending, stops)
+        gaps = np.diff([t for t, _ in stops])
+        assert np.all(gaps >= emu.link_period - 1e-9), (ending, gaps)
+        with srv.served.lock:
+            emu.advance(3.0)  # the clock is stopped: let the queue (2 s deep) serve the stop
+            assert np.all(emu.truth().jack_speeds == 0.0), ending
+
+
+def test_a_forgotten_remote_robot_frees_its_session(server):
+    robot = RemoteRobot(server.address, server.token)
+    robot.command_velocity(np.full(6, 0.001))
+    assert server.active
+    del robot
+    gc.collect()
+    wait_inactive(server)
+    assert legs_stand_still(server, server.robot)
+    still_serves(server)
+
+
+BAD_CLIENTS = {
+    "garbage": (lambda t: b"GET / HTTP/1.1\r\n\r\n", "magic"),
+    "wrong token": (lambda t: _ok_hello("not-the-token"), "token"),
+    "second session": (lambda t: _ok_hello(t), "busy"),
+    "nesting bomb": (lambda t: encode_frame(Msg.HELLO, 1, b"[" * 60000), "length"),
+    "half a frame": (lambda t: _ok_hello(t)[:7], "truncated"),
+    "silent": (lambda t: b"", None),
+}
+
+
+def test_a_good_session_is_unaffected_by_misbehaving_clients():
+    kinds = sorted(BAD_CLIENTS)
+    local = _joint_position_loop(Emulator.from_preset("shared_memory", seed=13), 40)
+    emu = Emulator.from_preset("shared_memory", seed=13)
+    with RobotServer(emu, frame_timeout=0.2, hello_timeout=0.5) as srv, \
+            RemoteRobot(srv.address, srv.token) as good:
+        opened, refused = [], []
+
+        def misbehave(k):
+            if k % 4:
+                return
+            kind = kinds[(k // 4) % len(kinds)]
+            make, code = BAD_CLIENTS[kind]
+            sock = connect(srv)
+            opened.append(sock)
+            sock.sendall(make(srv.token))
+            if code is not None:
+                assert expect_error_and_close(sock, code), kind
+                refused.append(kind)
+
+        far = _joint_position_loop(good, 40, misbehave)
+        assert srv.active and srv.sessions == 1
+        for sock in opened:
+            sock.close()
+    assert sorted(set(refused)) == sorted(k for k, (_, c) in BAD_CLIENTS.items() if c)
+    assert_same_runs(local, far)
+
+
+def test_the_documentation_gives_the_clock_and_the_messages_of_the_code():
+    doc = (ROOT / "docs" / "protocol.md").read_text(encoding="utf-8")
+    assert "round((tick" not in doc and "StepClock" in doc
+    assert "| 11 | BYE         | client → server" in doc
+    for code in ("watchdog", "internal", "shutdown"):
+        assert f"| `{code}` |" in doc, code
 
 
 # -- a served process: the wooden block ---------------------------------------------------

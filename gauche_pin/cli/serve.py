@@ -5,8 +5,9 @@ overrides and scene) or a preset's (``--preset``, free space). The first
 line on standard output is one JSON object, ``{"address": "tcp://127.0.0.1:PORT",
 "token": ..., "mode": ...}``: what ``gauche-pin run --robot ADDRESS --token
 TOKEN`` (or a :class:`~gauche_pin.hardware.RemoteRobot`) needs. It serves
-until SIGINT or SIGTERM, then stops the legs and exits cleanly. Session
-events are logged on standard error.
+until SIGINT or SIGTERM, then ends the sessions (their legs stopped), closes
+the emulator once no session uses it (the server owns it) and exits
+cleanly. Session events are logged on standard error.
 """
 
 from __future__ import annotations
@@ -55,7 +56,13 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     log.addHandler(handler)
     log.setLevel(logging.INFO)
     try:
-        with RobotServer(robot, mode=args.mode, port=args.port) as server:
+        try:
+            server = RobotServer(robot, mode=args.mode, port=args.port,
+                                 watchdog_periods=args.watchdog_periods, owns_robot=True)
+        except BaseException:
+            robot.close()
+            raise
+        with server:  # closing it closes the robot, under its lock, after the sessions
             print(json.dumps({"address": server.address, "token": server.token,
                               "mode": server.mode}), flush=True)
             while not stop.wait(0.5):
@@ -64,7 +71,6 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         log.removeHandler(handler)
         for sig, old in previous.items():
             signal.signal(sig, old)
-        robot.close()
     return 0
 
 
@@ -81,4 +87,7 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
                         "an in-process one); free: it runs on the wall clock")
     p.add_argument("--port", type=int, default=0, help="TCP port (default 0: chosen by the "
                                                        "system, printed)")
+    p.add_argument("--watchdog-periods", type=int, default=32, metavar="N",
+                   help="free: stop the legs of a client silent for N link periods "
+                        "(default 32)")
     p.set_defaults(run=_cmd_serve)

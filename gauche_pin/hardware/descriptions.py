@@ -73,7 +73,7 @@ def geometry_from_dict(data: Any) -> Geometry:
     if not isinstance(data["legs"], dict):
         raise ProtocolError("json", f"geometry legs must be an object, got {data['legs']!r}")
     try:
-        legs = build(LegSpec, data["legs"], "geometry", "legs.")
+        legs: LegSpec = build(LegSpec, data["legs"], "geometry", "legs.")  # type: ignore[arg-type]
         return Geometry(np.array(data["base_points"], dtype=float),
                         np.array(data["platform_points"], dtype=float),
                         nominal_pose=np.array(data["nominal_pose"], dtype=float), legs=legs,

@@ -1,8 +1,8 @@
 """The robot link's wire protocol: framed binary messages over a byte stream.
 
 The workstation and the robot's controller exchange frames over any reliable
-byte stream: TCP here, a serial line or a pty as well
-(:mod:`~gauche_pin.hardware.streams` reads frames from any of them).
+byte stream: a TCP connection, a serial line or a pty
+(:mod:`~gauche_pin.hardware.streams` reads and writes frames on any of them).
 ``docs/protocol.md`` is the specification; this module is its reference
 implementation of the frames and their payloads.
 
@@ -29,7 +29,14 @@ its timeout), ``"magic"``, ``"version"``, ``"length"`` (a payload too long,
 or of the wrong size for its type), ``"checksum"``, ``"unknown_type"``,
 ``"range"`` (a value beyond its limit), ``"json"``; the server adds
 ``"token"``, ``"busy"``, ``"unexpected"``, ``"mode"``, ``"timeout"``,
-``"no_truth"`` and ``"robot"`` in its ERROR frames.
+``"watchdog"``, ``"no_truth"``, ``"robot"``, ``"shutdown"`` and
+``"internal"`` in its ERROR frames (``docs/protocol.md`` §6).
+
+Units: payload lengths in bytes, times in ticks of the robot's clock (the
+WELCOME's ``tick_period`` [s]) or in nanoseconds of the sender's monotonic
+clock, lengths in potentiometer counts, forces in strain-gauge counts,
+speeds in velocity DAC units; the workstation converts them to SI
+(``docs/protocol.md`` §8).
 """
 
 from __future__ import annotations
@@ -79,7 +86,7 @@ class Msg(enum.IntEnum):
     ADVANCE = 8  # client → server, uint64 ticks (lock-step only); reply SAMPLE
     TRUTH = 9  # client → server, uint8 what (1 state, 2 true calibration)
     TRUTH_REPLY = 10  # server → client, JSON
-    BYE = 11  # either way, empty: the session ends
+    BYE = 11  # client → server, empty: the session ends; reply BYE
     ERROR = 12  # server → client, uint8 code length, ASCII code, UTF-8 text
 
 
@@ -93,7 +100,9 @@ class Frame:
 
 
 def encode_frame(kind: Msg, seq: int, payload: bytes = b"") -> bytes:
-    """The bytes of one frame (header, payload, CRC-32).
+    """The bytes of one frame: the 12-byte header, ``payload`` (at most
+    :data:`MAX_PAYLOAD` bytes) and its 4-byte CRC-32; ``seq`` is the uint32
+    sequence number (0 for the server's own frames).
 
     Raises:
         ProtocolError: ``"length"`` for a payload beyond :data:`MAX_PAYLOAD`,
@@ -108,10 +117,15 @@ def encode_frame(kind: Msg, seq: int, payload: bytes = b"") -> bytes:
     return head + _CRC.pack(zlib.crc32(head))
 
 
-def parse_header(header: bytes) -> tuple[int, int, int]:
-    """(type, sequence, payload length) of a 12-byte header, checking the
-    magic, the version and the length limit (the type is checked with the
-    CRC, by :func:`decode_frame`)."""
+def parse_header(header: bytes, max_payload: int = MAX_PAYLOAD) -> tuple[int, int, int]:
+    """(type, sequence, payload length [bytes]) of a 12-byte header, checking
+    the magic, the version and the length limit, ``max_payload`` [bytes] (the
+    type is checked with the CRC, by :func:`decode_frame`).
+
+    Raises:
+        ProtocolError: ``"truncated"``, ``"magic"``, ``"version"`` or
+            ``"length"``.
+    """
     if len(header) < HEADER.size:
         raise ProtocolError("truncated", f"a header is {HEADER.size} bytes, got {len(header)}")
     magic, version, kind, seq, length = HEADER.unpack_from(header)
@@ -120,14 +134,21 @@ def parse_header(header: bytes) -> tuple[int, int, int]:
     if version != VERSION:
         raise ProtocolError("version", f"protocol version {version}, this side speaks "
                             f"{VERSION}")
-    if length > MAX_PAYLOAD:
+    if length > max_payload:
         raise ProtocolError("length", f"payload length {length} bytes, beyond the limit "
-                            f"{MAX_PAYLOAD} bytes")
+                            f"{max_payload} bytes")
     return kind, seq, length
 
 
 def decode_frame(data: bytes) -> Frame:
-    """The :class:`Frame` of exactly one frame's bytes."""
+    """The :class:`Frame` of exactly one frame's bytes (header, payload,
+    CRC-32).
+
+    Raises:
+        ProtocolError: ``"truncated"``, ``"magic"``, ``"version"``,
+            ``"length"``, ``"checksum"`` or ``"unknown_type"``, checked in
+            that order.
+    """
     kind, seq, length = parse_header(data)
     total = HEADER.size + length + _CRC.size
     if len(data) < total:
@@ -190,6 +211,13 @@ def _length(payload: bytes, size: int, what: str) -> None:
 
 
 def encode_sample(s: Sample) -> bytes:
+    """The 80-byte SAMPLE payload of ``s`` (ticks, nanoseconds and ADC counts
+    as integers; the flags as bits :data:`STALLED`, :data:`SLIPPED`,
+    :data:`SATURATED`).
+
+    Raises:
+        ProtocolError: ``"range"``, a value that does not fit its field.
+    """
     flags = ((np.asarray(s.stalled, dtype=bool) * STALLED)
              | (np.asarray(s.slipped, dtype=bool) * SLIPPED)
              | (np.asarray(s.saturated, dtype=bool) * SATURATED))
@@ -201,6 +229,8 @@ def encode_sample(s: Sample) -> bytes:
 
 
 def decode_sample(payload: bytes) -> Sample:
+    """The :class:`Sample` of an 80-byte SAMPLE payload (ticks, nanoseconds,
+    counts; ProtocolError ``"length"`` for another size)."""
     _length(payload, _SAMPLE.size, "SAMPLE")
     values = _SAMPLE.unpack(payload)
     flags = np.array(values[15:21], dtype=np.uint8)
@@ -210,7 +240,10 @@ def decode_sample(payload: bytes) -> Sample:
 
 
 def encode_order(values: Any) -> bytes:
-    """Six integers (velocity units or position counts) as int32."""
+    """The 24-byte VELOCITY or POSITION payload of six integers: velocity DAC
+    units or potentiometer counts, as int32 (ProtocolError ``"range"``
+    beyond int32; the ranges of the DAC and the ADC are the server's check,
+    :func:`check_velocity_units`, :func:`check_position_counts`)."""
     try:
         return _ORDER.pack(*(int(v) for v in np.asarray(values).reshape(6)))
     except struct.error as exc:
@@ -218,12 +251,16 @@ def encode_order(values: Any) -> bytes:
 
 
 def decode_order(payload: bytes) -> np.ndarray:
+    """The (6,) int64 values (velocity DAC units or potentiometer counts) of
+    a 24-byte VELOCITY or POSITION payload (ProtocolError ``"length"``)."""
     _length(payload, _ORDER.size, "VELOCITY or POSITION")
     return np.array(_ORDER.unpack(payload), dtype=np.int64)
 
 
 def check_velocity_units(units: np.ndarray, legs: LegSpec) -> None:
-    """Raise ``ProtocolError("range")`` for a unit beyond ±``velocity_count_max``."""
+    """Raise ``ProtocolError("range")`` for a unit beyond ±``velocity_count_max``
+    [velocity DAC units] (naming the leg, the value and the limit, in units
+    and in m/s)."""
     top = legs.velocity_count_max
     bad = np.flatnonzero(np.abs(units) > top)
     if len(bad):
@@ -233,7 +270,9 @@ def check_velocity_units(units: np.ndarray, legs: LegSpec) -> None:
 
 
 def check_position_counts(counts: np.ndarray, legs: LegSpec) -> None:
-    """Raise ``ProtocolError("range")`` for a count outside [0, length_count_max]."""
+    """Raise ``ProtocolError("range")`` for a count outside [0,
+    ``length_count_max``] [potentiometer counts] (naming the leg, the value
+    and the limit)."""
     top = legs.length_count_max
     bad = np.flatnonzero((counts < 0) | (counts > top))
     if len(bad):
@@ -243,30 +282,42 @@ def check_position_counts(counts: np.ndarray, legs: LegSpec) -> None:
 
 
 def encode_ack(tick: int, dropped: bool, lost_orders: int) -> bytes:
+    """The 16-byte ORDER_ACK payload: the robot's ``tick`` when it took the
+    order [ticks], whether it was ``dropped`` (the queue was full), and the
+    orders lost so far (a count)."""
     return _ACK.pack(tick, 1 if dropped else 0, lost_orders)
 
 
 def decode_ack(payload: bytes) -> tuple[int, bool, int]:
-    """(the robot's tick when the order was taken, dropped, orders lost so far)."""
+    """(the robot's tick when the order was taken [ticks], dropped, orders
+    lost so far) of a 16-byte ORDER_ACK payload (ProtocolError
+    ``"length"``)."""
     _length(payload, _ACK.size, "ORDER_ACK")
     tick, flags, lost = _ACK.unpack(payload)
     return tick, bool(flags & 1), lost
 
 
 def encode_advance(ticks: int) -> bytes:
+    """The 8-byte ADVANCE payload: how far the robot's clock advances [ticks,
+    uint64]."""
     return _ADVANCE.pack(ticks)
 
 
 def decode_advance(payload: bytes) -> int:
+    """The ticks of an 8-byte ADVANCE payload (ProtocolError ``"length"``)."""
     _length(payload, _ADVANCE.size, "ADVANCE")
     return int(_ADVANCE.unpack(payload)[0])
 
 
 def encode_truth_request(what: int) -> bytes:
+    """The 1-byte TRUTH payload: 1 asks for the true state, 2 for the true
+    force calibration."""
     return _TRUTH.pack(what)
 
 
 def decode_truth_request(payload: bytes) -> int:
+    """What a 1-byte TRUTH payload asks for, 1 or 2 (ProtocolError
+    ``"length"``, or ``"range"`` for another value)."""
     _length(payload, _TRUTH.size, "TRUTH")
     what = int(_TRUTH.unpack(payload)[0])
     if what not in (1, 2):
@@ -276,14 +327,25 @@ def decode_truth_request(payload: bytes) -> int:
 
 
 def encode_json(obj: Any) -> bytes:
+    """The compact UTF-8 JSON of ``obj`` (a HELLO, WELCOME or TRUTH_REPLY
+    payload; floats as the shortest decimal that reads back bit for bit, SI
+    units as in ``docs/protocol.md`` §4 and §7)."""
     return json.dumps(obj, separators=(",", ":")).encode("utf-8")
 
 
 def decode_json(payload: bytes) -> dict[str, Any]:
-    """A JSON object's payload (UTF-8)."""
+    """The JSON object of a UTF-8 payload.
+
+    Raises:
+        ProtocolError: ``"json"``: not UTF-8, not JSON, nested too deep for
+            the parser (a RecursionError, caught), or not an object.
+    """
     try:
         obj = json.loads(payload.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except RecursionError:
+        raise ProtocolError("json", f"a JSON payload nested too deep ({len(payload)} "
+                            "bytes)") from None
+    except ValueError as exc:  # UnicodeDecodeError and JSONDecodeError among them
         raise ProtocolError("json", f"not a UTF-8 JSON payload: {exc}") from exc
     if not isinstance(obj, dict):
         raise ProtocolError("json", f"expected a JSON object, got {type(obj).__name__}")
@@ -291,12 +353,15 @@ def decode_json(payload: bytes) -> dict[str, Any]:
 
 
 def encode_error(code: str, text: str) -> bytes:
+    """The ERROR payload: the code's length [bytes, uint8], the ASCII code
+    (at most 255 bytes) and the UTF-8 text (cut to fit a payload)."""
     raw = code.encode("ascii")[:255]
     return bytes([len(raw)]) + raw + text.encode("utf-8")[:MAX_PAYLOAD - 256]
 
 
 def decode_error(payload: bytes) -> tuple[str, str]:
-    """(code, text) of an ERROR payload."""
+    """(code, text) of an ERROR payload (ProtocolError ``"length"`` when it
+    is shorter than its code)."""
     if not payload or len(payload) < 1 + payload[0]:
         raise ProtocolError("length", f"an ERROR payload of {len(payload)} bytes is shorter "
                             "than its code")

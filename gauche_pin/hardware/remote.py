@@ -1,10 +1,13 @@
 """A robot over the wire protocol: :class:`RemoteRobot`.
 
 :class:`RemoteRobot` implements :class:`~gauche_pin.hardware.interface.Robot`
-(and, when its server offers it, the ground-truth protocol
-:class:`~gauche_pin.hardware.truth.SupportsTruth`) over the protocol of
+and the ground-truth protocol :class:`~gauche_pin.hardware.truth.SupportsTruth`
+(its truth is there when its server offers it: :attr:`RemoteRobot.has_truth`,
+:func:`~gauche_pin.hardware.truth.truth_of`) over the protocol of
 ``docs/protocol.md``, e.g. against ``gauche-pin serve``
-(:class:`~gauche_pin.hardware.server.RobotServer`). The wire carries
+(:class:`~gauche_pin.hardware.server.RobotServer`), on a TCP connection
+(``"tcp://HOST:PORT"``), a serial line or a pty (``"serial:PATH"``), or any
+open :class:`~gauche_pin.hardware.streams.ByteStream`. The wire carries
 integers; the workstation converts them, as the report's did (§2.3-2.4):
 
 * lengths: ``legs.lengths_from_counts(counts)`` [m];
@@ -21,7 +24,9 @@ integers; the workstation converts them, as the report's did (§2.3-2.4):
 
 **Lock-step** (the server's choice): the robot advances only when
 :meth:`RemoteRobot.advance` sends ADVANCE, with the same tick arithmetic as
-the emulator's ``advance``, so that a run repeats an in-process run of an
+the emulator's ``advance`` (whole ticks, the remainder carried:
+:class:`~gauche_pin.hardware.clock.StepClock`), so that a run repeats an
+in-process run of an
 emulator with the same seed bit for bit -- with the presets that quantise
 what the wire carries (``shared_memory``, ``serial_link``). The ``ideal``
 preset reports exact lengths and forces and sends exact speeds in process,
@@ -34,7 +39,22 @@ every link period; :meth:`RemoteRobot.advance` waits until the robot's
 clock has passed the duration, and :meth:`RemoteRobot.describe` reports
 the measured link latency (order round trips and sample ages at arrival,
 median and 95th percentile [ms], on the system-wide monotonic clock: both
-ends must be on one machine for the sample ages).
+ends must be on one machine for the sample ages). The server's watchdog
+stops the legs of a client silent for ``watchdog_ticks`` (its WELCOME):
+the robot keeps its link alive by itself (:mod:`~gauche_pin.hardware.link`)
+as long as the workstation calls it at least once per watchdog time while
+its legs may move (a long :meth:`~RemoteRobot.advance` counts as calls
+throughout); otherwise the server stops the legs, and every later call
+raises ``LinkError(reason="watchdog")``.
+
+A reply that does not come in time (the link's ``timeout``; an ADVANCE's
+grows with its ticks) raises :class:`~gauche_pin.errors.LinkTimeoutError`
+and ends the link: every later call raises ``LinkError(reason="timeout")``
+(the server, seeing the connection end, stops the legs).
+
+A RemoteRobot that is garbage-collected unclosed says BYE (when its link
+still works) and closes its connection, so that the server stops its legs
+and frees the session; :meth:`RemoteRobot.close` (or ``with``) is the way.
 """
 
 from __future__ import annotations
@@ -42,11 +62,12 @@ from __future__ import annotations
 import dataclasses
 import math
 import threading
+import weakref
 from typing import Any
 
 import numpy as np
 
-from .._checks import as_array
+from .._checks import as_array, as_positive
 from ..errors import (
     ConfigurationError,
     LinkError,
@@ -58,7 +79,7 @@ from ..geometry import Geometry
 from .clock import StepClock, seconds
 from .descriptions import geometry_fingerprint, geometry_from_dict, truth_from_dict
 from .interface import CommandStatus, ForceCalibration, Reading, Robot
-from .link import ClientLink, LatencyStats, connect_tcp, parse_address, shutdown_socket
+from .link import ClientLink, LatencyStats, check_address, open_address
 from .protocol import (
     VERSION,
     Msg,
@@ -70,26 +91,56 @@ from .protocol import (
     encode_order,
     encode_truth_request,
 )
-from .streams import SocketStream
+from .streams import ByteStream
 from .truth import SupportsTruth, TruthState
 
 __all__ = ["RemoteRobot"]
 
+_WELCOME_KEYS = frozenset({
+    "protocol", "server", "mode", "tick_period", "link_period_ticks", "max_advance_ticks",
+    "watchdog_ticks", "order_latency", "lost_orders", "truth", "robot", "geometry",
+    "geometry_fingerprint"})
+
+
+def _weak_sample_callback(robot: RemoteRobot) -> Any:
+    """The robot's ``_on_sample`` through a weak reference, so that the
+    link's receiver thread does not keep a forgotten robot alive."""
+    ref = weakref.ref(robot)
+
+    def on_sample(sample: Sample, arrival_ns: int, seq: int) -> None:
+        target = ref()
+        if target is not None:
+            target._on_sample(sample, arrival_ns, seq)
+
+    return on_sample
+
+
+def _abandon(link: ClientLink) -> None:
+    """A RemoteRobot collected (or left at exit) unclosed: say BYE if the link
+    still works, and close it (the server then stops the legs)."""
+    link.close(bye=True)
 
 
 class RemoteRobot(Robot, SupportsTruth):
     """A robot served over the wire protocol (see the module docstring).
 
     Args:
-        address: ``"tcp://HOST:PORT"``.
+        address: ``"tcp://HOST:PORT"``, ``"serial:PATH"`` (a serial device
+            or a pty, opened raw), or an open
+            :class:`~gauche_pin.hardware.streams.ByteStream` (e.g. an
+            :class:`~gauche_pin.hardware.streams.FdStream`), which the robot
+            then owns and closes.
         token: the server's secret (``gauche-pin serve`` prints it).
-        timeout: how long a reply may take [s] (and, in free-running mode,
-            a sample beyond the duration of an :meth:`advance`).
+        timeout: how long a reply may take [s] (an ADVANCE's, plus its
+            ticks' duration; in free-running mode, a sample beyond the
+            duration of an :meth:`advance`), and a write.
         geometry: the workstation's geometry, checked against the robot's;
             None: the robot's own, rebuilt from its WELCOME.
 
     Raises:
         ConfigurationError: a malformed address, token or timeout.
+        NonFiniteError, InputShapeError: a timeout that is not a finite
+            number.
         LinkError: the connection is refused (``reason="refused"``), the
             token is wrong (``"token"``), another session controls the robot
             (``"busy"``), the geometries differ (``"geometry"``), or the
@@ -97,16 +148,16 @@ class RemoteRobot(Robot, SupportsTruth):
         LinkTimeoutError: no answer within ``timeout``.
     """
 
-    def __init__(self, address: str, token: str, timeout: float = 5.0, *,
+    def __init__(self, address: str | ByteStream, token: str, timeout: float = 5.0, *,
                  geometry: Geometry | None = None) -> None:
-        host, port = parse_address(address)
+        stream = address if isinstance(address, ByteStream) else None
+        if stream is None:
+            check_address(address)
         if not isinstance(token, str) or not token:
             raise ConfigurationError("token must be a non-empty string", key="token")
-        if isinstance(timeout, bool) or not isinstance(timeout, int | float) \
-                or not 0.0 < timeout < math.inf:
-            raise ConfigurationError(f"timeout must be > 0 s, got {timeout!r}", key="timeout")
-        self.address = address
-        self._timeout = float(timeout)
+        self._timeout = as_positive(timeout, "timeout", "s")
+        self.address: str = (str(getattr(stream, "name", type(stream).__name__))
+                             if stream is not None else str(address))
         self._state = threading.Lock()
         self._geometry: Geometry | None = None
         self._table: ForceCalibration | None = None  # the workstation's
@@ -116,9 +167,11 @@ class RemoteRobot(Robot, SupportsTruth):
         self._lost = 0
         self._round_trips = LatencyStats()
         self._sample_ages = LatencyStats()
-        self._sock = sock = connect_tcp(host, port, self._timeout, address)
-        self._link = ClientLink(SocketStream(sock), address, self._timeout, self._on_sample,
-                                lambda: shutdown_socket(sock))
+        if stream is None:
+            stream = open_address(str(address), self._timeout)
+        self._link = ClientLink(stream, self.address, self._timeout,
+                                _weak_sample_callback(self))
+        self._finalizer = weakref.finalize(self, _abandon, self._link)
         try:
             frame, _ = self._link.request(Msg.HELLO, encode_json(
                 {"protocol": VERSION, "token": token}), Msg.WELCOME)
@@ -126,19 +179,19 @@ class RemoteRobot(Robot, SupportsTruth):
             self._link.request(Msg.READ, b"", Msg.SAMPLE)
         except _ProtocolError as exc:
             self._drop_link()
-            raise LinkError(f"a bad WELCOME: {exc.detail}", address, exc.code) from exc
+            code, detail = exc.code, exc.detail  # type: ignore[attr-defined]  # set by its data
+            raise LinkError(f"a bad WELCOME: {detail}", self.address, code) from exc
         except BaseException:
             self._drop_link()
             raise
 
     def _welcome(self, w: dict[str, Any], geometry: Geometry | None) -> None:
-        keys = {"protocol", "server", "mode", "tick_period", "link_period_ticks",
-                "max_advance_ticks", "order_latency", "lost_orders", "truth", "robot",
-                "geometry", "geometry_fingerprint"}
+        keys = _WELCOME_KEYS
         if set(w) != keys:
             raise _ProtocolError("json", f"a WELCOME has the keys {sorted(keys)}, got "
                                  f"{sorted(w)}")
-        ints = [w[k] for k in ("link_period_ticks", "max_advance_ticks", "lost_orders")]
+        ints = [w[k] for k in ("link_period_ticks", "max_advance_ticks", "lost_orders",
+                               "watchdog_ticks")]
         floats = [w["tick_period"], w["order_latency"]]
         if (w["protocol"] != VERSION or w["mode"] not in ("lockstep", "free")
                 or not all(isinstance(i, int) and not isinstance(i, bool) and i >= 0
@@ -161,6 +214,9 @@ class RemoteRobot(Robot, SupportsTruth):
         self._period_ticks: int = ints[0]
         self._max_advance: int = ints[1]
         self._lost = ints[2]
+        self._watchdog = ints[3] * self._tick_period  # [s] (0: none)
+        if self._watchdog > 0.0:
+            self._link.watch(self._watchdog)
         self._order_latency = float(w["order_latency"])
         self._has_truth: bool = w["truth"]
         self._server: dict[str, Any] = w["robot"]
@@ -212,6 +268,11 @@ class RemoteRobot(Robot, SupportsTruth):
     def order_latency(self) -> float:
         return self._order_latency
 
+    @property
+    def watchdog(self) -> float:
+        """The server's watchdog time [s] (0: none, lock-step)."""
+        return self._watchdog
+
     def describe(self) -> dict[str, Any]:
         out: dict[str, Any] = {"robot": "remote", "address": self.address, "mode": self.mode,
                                "server": self._server}
@@ -224,6 +285,7 @@ class RemoteRobot(Robot, SupportsTruth):
         """The newest sample, its force counts converted with the table
         loaded now."""
         self._check_open()
+        self._link.touch()
         self._link.raise_failure()
         with self._state:
             reading, table = self._reading, self._table
@@ -254,6 +316,8 @@ class RemoteRobot(Robot, SupportsTruth):
                saturated: np.ndarray) -> CommandStatus:
         frame, round_trip = self._link.request(kind, encode_order(values), Msg.ORDER_ACK)
         tick, dropped, self._lost = self._decoded(decode_ack, frame.payload)
+        if not dropped:  # the legs will do what this order says (for the keep-alive)
+            self._link.moving = kind != Msg.VELOCITY or bool(np.any(values))
         if self.mode == "free":
             self._round_trips.add(round_trip)
         return CommandStatus(t=tick * self._tick_period, kind=kind.name.lower(),
@@ -263,16 +327,23 @@ class RemoteRobot(Robot, SupportsTruth):
     def advance(self, duration: float) -> None:
         """Let ``duration`` [s] pass on the robot: its whole ticks, the
         remainder carried into the next call as an emulator carries it
-        (:class:`~.clock.StepClock`); lock-step, by ADVANCE; free-running, by
+        (:class:`~.clock.StepClock`); lock-step, by ADVANCE (each at most
+        ``max_advance_ticks``, waited for the link's timeout plus its ticks'
+        duration: an emulator runs faster than real time); free-running, by
         waiting for a sample at or past that time.
 
         Raises:
             ConfigurationError: not a number, or negative.
             NonFiniteError: NaN or infinite.
-            LinkError, LinkTimeoutError: the link failed, or no sample came
-                within the duration plus the timeout (free-running).
+            LinkError: the link failed.
+            LinkTimeoutError: no reply to an ADVANCE in time, or no sample
+                within the duration plus the timeout (free-running); a lost
+                ADVANCE reply ends the link (later calls: ``LinkError``,
+                reason ``"timeout"``), since the robot's clock is then
+                unknown.
         """
         self._check_open()
+        self._link.touch()
         d = seconds(duration)
         dt = self._tick_period
         target = self._tick + self._clock.steps(d)
@@ -284,7 +355,8 @@ class RemoteRobot(Robot, SupportsTruth):
         while self._tick < target:
             before = self._tick
             n = min(target - before, self._max_advance)
-            self._link.request(Msg.ADVANCE, encode_advance(n), Msg.SAMPLE)
+            self._link.request(Msg.ADVANCE, encode_advance(n), Msg.SAMPLE,
+                               timeout=self._timeout + n * dt)
             if self._tick != before + n:
                 raise LinkError(f"ADVANCE of {n} ticks from tick {before} answered at tick "
                                 f"{self._tick}", self.address, "protocol")
@@ -323,14 +395,17 @@ class RemoteRobot(Robot, SupportsTruth):
         """The force sensors' true coefficients (over the truth channel).
 
         Raises:
-            TruthUnavailableError: the server offers none (an AttributeError:
-                ``isinstance(robot, SupportsTruth)`` is then False).
+            TruthUnavailableError: the server offers none (an AttributeError;
+                a RemoteRobot is always a SupportsTruth, so check
+                :attr:`has_truth`, or use
+                :func:`~gauche_pin.hardware.truth.truth_of`).
         """
         return self._decoded(ForceCalibration.from_dict,
                              self._truth(2, "true_force_calibration"))
 
     def _truth(self, what: int, key: str) -> Any:
         self._check_open()
+        self._link.touch()
         if not self._has_truth:
             raise TruthUnavailableError(self.address, key)
         frame, _ = self._link.request(Msg.TRUTH, encode_truth_request(what), Msg.TRUTH_REPLY)
@@ -371,5 +446,5 @@ class RemoteRobot(Robot, SupportsTruth):
             self._drop_link()
 
     def _drop_link(self) -> None:
+        self._finalizer.detach()
         self._link.close()
-        self._sock.close()

@@ -20,9 +20,13 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
+import numpy as np
+
 from .. import __version__
+from .._checks import as_positive
 from ..errors import ConfigurationError, ProtocolError
 from .descriptions import geometry_fingerprint, geometry_to_dict, truth_to_dict
 from .interface import Robot
@@ -54,15 +58,29 @@ class ServedRobot:
             ``physics_dt`` (another robot must give it).
         truth: offer the robot's ground truth, if it has one.
         max_advance: the longest ADVANCE accepted [s].
+        watchdog_periods: free-running, the link periods a session may stay
+            silent before its legs are stopped (announced in the WELCOME as
+            ``watchdog_ticks``; lock-step has no watchdog, 0).
+
+    Attributes:
+        period_ticks, period: the link period [ticks], [s].
+        watchdog_ticks, watchdog: the watchdog time [ticks], [s] (0: none).
+        lock: held by every call on the robot.
+        closing: set when the server closes (a long ADVANCE stops at the
+            next link period).
 
     Raises:
         ConfigurationError: a bad argument.
     """
 
     def __init__(self, robot: Robot, mode: str, tick_period: float | None, truth: bool,
-                 max_advance: float) -> None:
+                 max_advance: float, watchdog_periods: int = 32) -> None:
         if not isinstance(robot, Robot):
             raise ConfigurationError(f"robot must be a Robot, got {robot!r}", key="robot")
+        if isinstance(watchdog_periods, bool) or not isinstance(watchdog_periods, int) \
+                or watchdog_periods < 1:
+            raise ConfigurationError(f"must be an integer ≥ 1, got {watchdog_periods!r}",
+                                     key="watchdog_periods")
         self.robot = robot
         self.mode = mode
         self.tick_period = _tick_period(robot, tick_period)
@@ -70,7 +88,12 @@ class ServedRobot:
         self.period_ticks = max(1, round(robot.link_period / self.tick_period))
         self.period = self.period_ticks * self.tick_period  # [s]
         self.max_advance_ticks = max(1, round(max_advance / self.tick_period))
+        self.watchdog_ticks = 0 if mode == "lockstep" else watchdog_periods * self.period_ticks
+        self.watchdog = self.watchdog_ticks * self.tick_period  # [s]
         self.lock = threading.RLock()
+        self.closing = threading.Event()
+        self._ticked = threading.Condition(self.lock)  # notified at each free-running period
+        self._periods = 0  # free-running periods run
 
     def ticks(self, t: float) -> int:
         """A robot time [s] in ticks."""
@@ -84,6 +107,7 @@ class ServedRobot:
                     "mode": self.mode, "tick_period": self.tick_period,
                     "link_period_ticks": self.period_ticks,
                     "max_advance_ticks": self.max_advance_ticks,
+                    "watchdog_ticks": self.watchdog_ticks,
                     "order_latency": robot.order_latency, "lost_orders": robot.lost_orders,
                     "truth": self.offers_truth, "robot": robot.describe(),
                     "geometry": geometry_to_dict(robot.geometry),
@@ -121,10 +145,13 @@ class ServedRobot:
 
     def advance(self, payload: bytes) -> bytes:
         """Apply an ADVANCE payload (lock-step); the SAMPLE payload after it.
+        The robot advances a link period at a time (the same steps as one
+        call: an emulator carries nothing between whole ticks), so that a
+        server closing meanwhile stops it at the next period.
 
         Raises:
             ProtocolError: ``"mode"`` free-running, ``"range"`` beyond the
-                longest ADVANCE.
+                longest ADVANCE, ``"shutdown"`` the server closed meanwhile.
         """
         ticks = decode_advance(payload)
         if self.mode != "lockstep":
@@ -135,13 +162,21 @@ class ServedRobot:
                                 f"{self.max_advance_ticks} ticks "
                                 f"({self.max_advance_ticks * self.tick_period:g} s)")
         with self.lock:
-            self.robot.advance(ticks * self.tick_period)
+            while ticks > 0:
+                if self.closing.is_set():
+                    raise ProtocolError("shutdown", "the server is closing: the ADVANCE "
+                                        f"stopped {ticks} ticks short")
+                n = min(ticks, self.period_ticks)
+                self.robot.advance(n * self.tick_period)
+                ticks -= n
             return self.sample()
 
     def run_one_period(self) -> bytes:
         """Advance one link period (the free-running clock); the SAMPLE payload."""
         with self.lock:
             self.robot.advance(self.period)
+            self._periods += 1
+            self._ticked.notify_all()
             return self.sample()
 
     def truth(self, payload: bytes) -> bytes:
@@ -159,22 +194,42 @@ class ServedRobot:
                      {"true_force_calibration": robot.true_force_calibration.to_dict()})
         return encode_json(reply)
 
-    def stop_legs(self, wait: Any) -> bool:
-        """Order the legs to stand still until the robot controller's queue
-        takes the order (a stop that finds it full is lost): after a lost
-        one, the robot's clock runs one link period (lock-step: advanced
-        here; free-running: ``wait(period)`` lets the clock run) and the stop
-        is sent again. Whether one was taken."""
+    def stop_legs(self, clock_running: Callable[[], bool]) -> bool:
+        """Order the legs to stand still (zero speeds) until the robot
+        controller's queue takes the order: a stop that finds it full is
+        lost, so after a lost one the robot's clock runs one link period and
+        the stop is sent again, at most ⌈order_latency/link_period⌉ + 10
+        times (as :meth:`Robot.stop`). Lock-step, or free-running once the
+        clock has stopped (``clock_running()`` False: the server is
+        closing), this advances the robot itself; free-running, it waits
+        for the clock thread's next period. Whether a stop was taken."""
+        # Not Robot.stop(): it advances the robot itself between tries, while
+        # free-running the server's clock thread, not the session, advances it
+        # (a second writer of the robot's time would run it ahead of the wall
+        # clock). Here a lost stop waits for the clock's next period instead.
         robot = self.robot
-        for _ in range(10 + math.ceil(robot.order_latency / self.period)):
-            with self.lock:
-                if not robot.stop().dropped:
+        tries = math.ceil(robot.order_latency / self.period - 1e-9) + 10
+        zeros = np.zeros(6)
+        with self.lock:
+            for _ in range(tries):
+                if not robot.command_velocity(zeros).dropped:
                     return True
-                if self.mode == "lockstep":
+                if self.mode == "lockstep" or not self._wait_period(clock_running):
                     robot.advance(self.period)
-            if self.mode != "lockstep":
-                wait(self.period)
         return False
+
+    def _wait_period(self, clock_running: Callable[[], bool]) -> bool:
+        """Wait (the lock held, released while waiting) until the free-running
+        clock has run one more period; False if it is not running, or has
+        not run one within two periods and a second of wall time."""
+        start = self._periods
+        deadline = time.monotonic() + 2.0 * self.period + 1.0
+        while self._periods == start:
+            left = deadline - time.monotonic()
+            if left <= 0.0 or not clock_running():
+                return False
+            self._ticked.wait(min(left, self.period))
+        return True
 
 
 def _tick_period(robot: Robot, tick_period: float | None) -> float:
@@ -185,7 +240,4 @@ def _tick_period(robot: Robot, tick_period: float | None) -> float:
             raise ConfigurationError("give the tick_period [s] of a robot that is not an "
                                      "emulator", key="tick_period")
         return float(robot.params.physics_dt)
-    if isinstance(tick_period, bool) or not isinstance(tick_period, int | float) \
-            or not 0.0 < tick_period < math.inf:
-        raise ConfigurationError(f"must be > 0 s, got {tick_period!r}", key="tick_period")
-    return float(tick_period)
+    return as_positive(tick_period, "tick_period", "s")

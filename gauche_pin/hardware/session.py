@@ -1,22 +1,24 @@
 """One connection to a :class:`~gauche_pin.hardware.server.RobotServer`.
 
-A :class:`Session` owns a connected socket: it serialises the frames written
-to it (replies from the connection's thread, pushed samples from the
-free-running clock), pushes samples without ever blocking the robot's clock
-(the newest one waits in a one-frame mailbox: a client slower than the link
-gets the newest sample, not a backlog), and closes politely after an ERROR
-(the ERROR is sent, the write side shut, what the client still sends read
-and dropped for a moment, so that the ERROR is not lost to a TCP reset).
+A :class:`Session` owns a connection's byte stream (a TCP socket, or any
+:class:`~gauche_pin.hardware.streams.ByteStream`): it serialises the frames
+written to it (replies from the connection's thread, pushed samples from the
+free-running clock), each write within the send timeout (a client that
+stops reading makes a write time out: an OSError, the connection treated as
+broken), pushes samples without ever blocking the robot's clock (the newest
+one waits in a one-frame mailbox: a client slower than the link gets the
+newest sample, not a backlog), and closes politely after an ERROR (the ERROR
+is sent, the write side shut, what the client still sends read and dropped
+for a moment, so that the ERROR is not lost to a TCP reset).
 """
 
 from __future__ import annotations
 
-import socket
 import threading
 import time
 
 from .protocol import Msg, encode_error, encode_frame
-from .streams import SocketStream
+from .streams import ByteStream
 
 __all__ = ["Session"]
 
@@ -25,21 +27,25 @@ _DRAIN_BYTES = 1 << 16
 
 
 class Session:
-    """A connection's socket, its writes and its pushes.
+    """A connection's stream, its writes and its pushes.
 
     Args:
-        sock: the connected socket (closed by :meth:`close`).
+        stream: the connected stream (closed by :meth:`close`).
+        send_timeout: how long one frame may take to be written [s].
 
     Attributes:
-        stream: the socket as a :class:`~gauche_pin.hardware.protocol.ByteStream`.
+        stream: the stream.
         seq: the sequence number of the request being served (0 when none
             decoded), echoed by an ERROR.
+        authenticated: whether the connection's HELLO was accepted (set by
+            the server).
     """
 
-    def __init__(self, sock: socket.socket) -> None:
-        self.sock = sock
-        self.stream = SocketStream(sock)
+    def __init__(self, stream: ByteStream, send_timeout: float = 2.0) -> None:
+        self.stream = stream
+        self.send_timeout = send_timeout
         self.seq = 0
+        self.authenticated = False
         self._write = threading.Lock()
         self._ended = threading.Event()
         self._mail: bytes | None = None
@@ -62,10 +68,11 @@ class Session:
         return self._ended.is_set()
 
     def send(self, kind: Msg, seq: int, payload: bytes = b"") -> None:
-        """Write one frame (OSError if the connection broke)."""
+        """Write one frame (OSError if the connection broke, TimeoutError, an
+        OSError too, if it is not written within the send timeout)."""
         data = encode_frame(kind, seq, payload)
         with self._write:
-            self.stream.write(data)
+            self.stream.write(data, self.send_timeout)
 
     def offer(self, frame: bytes) -> None:
         """Push ``frame`` (a whole encoded frame) as soon as the connection
@@ -84,8 +91,8 @@ class Session:
                 frame, self._mail = self._mail, None
             try:
                 with self._write:
-                    self.stream.write(frame)  # type: ignore[arg-type]
-            except OSError:
+                    self.stream.write(frame, self.send_timeout)  # type: ignore[arg-type]
+            except OSError:  # broken, or the client stopped reading: end the session
                 self.end()
                 return
 
@@ -105,7 +112,7 @@ class Session:
         still sends for a moment (so that the ERROR is not lost to a TCP
         reset)."""
         try:
-            self.sock.shutdown(socket.SHUT_WR)
+            self.stream.shutdown(write_only=True)
             deadline, drained = time.monotonic() + _DRAIN_TIME, 0
             while drained < _DRAIN_BYTES:
                 left = deadline - time.monotonic()
@@ -125,17 +132,14 @@ class Session:
         self._ended.set()
         with self._mail_ready:
             self._mail_ready.notify_all()
-        try:
-            self.sock.shutdown(socket.SHUT_RDWR)
-        except OSError:
-            pass
+        self.stream.shutdown()
 
     def close(self) -> None:
-        """End the connection (politely after an ERROR) and free its socket
+        """End the connection (politely after an ERROR) and free its stream
         (by its owner thread)."""
         if self._refused and not self.ended:
             self._linger()
         self.end()
         if self._pusher is not None and self._pusher is not threading.current_thread():
-            self._pusher.join(timeout=1.0)
-        self.sock.close()
+            self._pusher.join(timeout=self.send_timeout + 1.0)
+        self.stream.close()

@@ -2,43 +2,51 @@
 
 Runs ``controllers/contour_wood.toml`` once round the wooden block, then the
 contactor coil on the shared-memory and the serial link side by side
-(§2.5.1.1), and writes each run's log, ``stats.json`` and Figs 2.16-2.22
-into the output folder, plus ``link_comparison.json``: the report found the
-mean contact force 72 % above the set-point on the serial link and 33 % on
-the bus-to-bus one.
+(§2.5.1.1), and writes each run's log, ``stats.json`` and figures into
+the output folder, plus ``link_comparison.json``: the report found the mean
+contact force 72 % above the set-point on the serial link and 33 % on the
+bus-to-bus one. The output folder is a new one each time,
+``runs/contour_following/NNN`` (``runs/contour_following/latest`` links to
+the newest), unless ``--out`` names another (new or empty, or ``--overwrite``).
 
-Usage: python examples/contour_following.py [--out DIR] [--quick]
+Usage: python examples/contour_following.py [--out DIR] [--overwrite] [--quick]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
+from gauche_pin.errors import OutputPathError
 from gauche_pin.tasks import load_task
-
-ROOT = Path(__file__).resolve().parents[1]
+from gauche_pin.tasks.base import run_folder
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="runs/contour_following", help="output folder")
+    parser.add_argument("--out", help="output folder, new or empty (default: a new "
+                        "numbered folder runs/contour_following/NNN)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="write into a non-empty --out folder")
     parser.add_argument("--quick", action="store_true", help="2 cm of contour per run")
     args = parser.parse_args()
-    out = Path(args.out)
+    try:  # checked before the run
+        out = run_folder(args.out, "contour_following", overwrite=args.overwrite)
+    except OutputPathError as exc:
+        parser.error(str(exc))  # one line, exit status 2
     distance = {"stop_distance": 0.02} if args.quick else {}
 
-    wood = load_task(ROOT / "controllers" / "contour_wood.toml").replace(**distance)
-    result = wood.run(out=out / "wood")
+    wood = load_task("contour_wood").replace(**distance)
+    result = wood.run(out=out / "wood", overwrite=args.overwrite)
     band = result.stats["bands"][0]["percent"]
     print(f"wood ({wood.params.preset}): {band:.1f} % of the contour in 2.5-7.5 N "
           f"(report 70 %), {result.sim_time:.0f} s simulated in {result.wall_time:.1f} s")
 
-    coil = load_task(ROOT / "controllers" / "contour_coil.toml").replace(**distance)
+    coil = load_task("contour_coil").replace(**distance)
     comparison = {}
     for preset in ("shared_memory", "serial_link"):
-        run = coil.replace(preset=preset).run(out=out / f"coil_{preset}")
+        run = coil.replace(preset=preset).run(out=out / f"coil_{preset}",
+                                              overwrite=args.overwrite)
         s = run.stats
         comparison[preset] = {
             "mean_contact_force_N": s["mean_contact_force_N"],

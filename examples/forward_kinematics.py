@@ -2,10 +2,12 @@
 
 Runs the seven methods of §3.2.3 with the report's constant Jacobians and its
 0.01 cm threshold, on the six test cases of Table 3.1 (the joint table as
-printed), and writes ``table_3_1.json`` into the output folder with, per
-method and test, whether it converged, the iterations and the pose error.
+printed), and writes ``table_3_1.json`` with, per method and test, whether it
+converged, the iterations and the pose error, into a new folder each time,
+``runs/forward_kinematics/NNN`` (``runs/forward_kinematics/latest`` links to
+the newest), unless ``--out`` names another (new or empty, or ``--overwrite``).
 
-Usage: python examples/forward_kinematics.py [--out DIR]
+Usage: python examples/forward_kinematics.py [--out DIR] [--overwrite]
 """
 
 from __future__ import annotations
@@ -18,8 +20,10 @@ import numpy as np
 import pinocchio as pin
 
 import gauche_pin as gp
+from gauche_pin.errors import OutputPathError
 from gauche_pin.kinematics import METHODS
 from gauche_pin.report_tables import TABLE_3_1, report_coordinates
+from gauche_pin.tasks.base import run_folder
 
 
 def run(out: Path) -> dict:
@@ -42,21 +46,27 @@ def run(out: Path) -> dict:
             rows.append({"test": k, "converged": True, "iterations": res.iterations,
                          "position_error_m": dp, "rotation_error_rad": dr})
         results["methods"][f"{number} {name}"] = rows
-    out.mkdir(parents=True, exist_ok=True)
     (out / "table_3_1.json").write_text(json.dumps(results, indent=2), encoding="utf-8")
     return results
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("out/forward_kinematics"))
+    parser.add_argument("--out", help="output folder, new or empty (default: a new "
+                        "numbered folder runs/forward_kinematics/NNN)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="write into a non-empty --out folder")
     args = parser.parse_args()
-    results = run(args.out)
+    try:  # checked before the run
+        out = run_folder(args.out, "forward_kinematics", overwrite=args.overwrite)
+    except OutputPathError as exc:
+        parser.error(str(exc))  # one line, exit status 2
+    results = run(out)
     print(f"Table 3.1, constant Jacobians, threshold 0.01 cm ({results['geometry']})")
     for method, rows in results["methods"].items():
         cells = [f"{r['iterations']:3d}" if r["converged"] else "  -" for r in rows]
         print(f"  {method:24s} iterations per test: {' '.join(cells)}")
-    print(f"wrote {args.out / 'table_3_1.json'}")
+    print(f"wrote {out / 'table_3_1.json'}")
 
 
 if __name__ == "__main__":

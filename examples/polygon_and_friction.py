@@ -7,19 +7,22 @@ the friction coefficient of each edge from the mean force direction,
 emulator's true μ (0.6 on the magnet face, 0.02 on the enamelled winding,
 0.15 elsewhere). Then it follows the coil again with the polygon as the
 reference, the force feedback correcting along its normals (end of §2.6).
-Writes ``polygon.json``, ``friction.json``, the figures and both runs.
+Writes ``polygon.json``, ``friction.json``, the figures and both runs into
+a new folder each time, ``runs/polygon_and_friction/NNN``
+(``runs/polygon_and_friction/latest`` links to the newest), unless ``--out``
+names another (new or empty, or ``--overwrite``).
 
-Usage: python examples/polygon_and_friction.py [--out DIR] [--quick]
+Usage: python examples/polygon_and_friction.py [--out DIR] [--overwrite] [--quick]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
 import numpy as np
 
+from gauche_pin.errors import OutputPathError
 from gauche_pin.simulation.outline import contactor_coil
 from gauche_pin.tasks import (
     PolygonGuide,
@@ -28,23 +31,28 @@ from gauche_pin.tasks import (
     load_task,
     reference_trajectory,
 )
+from gauche_pin.tasks.base import run_folder
 from gauche_pin.tasks.post.plots import plot_friction, plot_polygon
 from gauche_pin.tasks.post.stats import contact_mask
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="runs/polygon_and_friction", help="output folder")
+    parser.add_argument("--out", help="output folder, new or empty (default: a new "
+                        "numbered folder runs/polygon_and_friction/NNN)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="write into a non-empty --out folder")
     parser.add_argument("--quick", action="store_true", help="a quarter of the coil")
     args = parser.parse_args()
-    out = Path(args.out)
-    task = load_task(ROOT / "controllers" / "contour_coil.toml")
+    try:  # checked before the run
+        out = run_folder(args.out, "polygon_and_friction", overwrite=args.overwrite)
+    except OutputPathError as exc:
+        parser.error(str(exc))  # one line, exit status 2
+    task = load_task("contour_coil")
     if args.quick:
         task = task.replace(stop_distance=0.06)
 
-    first = task.run(out=out / "first_pass")
+    first = task.run(out=out / "first_pass", overwrite=args.overwrite)
     log = first.log
     points = log.stack("u", "v")[contact_mask(log)]
     polygon = fit_polygon(points, closed=not args.quick, tolerance=5e-4)
@@ -76,7 +84,7 @@ def main() -> None:
     second = task
     second.guide = PolygonGuide(reference_trajectory(polygon),
                                 log.metadata["tool_position"])
-    guided = second.run(out=out / "second_pass")
+    guided = second.run(out=out / "second_pass", overwrite=args.overwrite)
     for name, run in (("first pass (measured normals)", first),
                       ("second pass (polygon normals)", guided)):
         s = run.stats

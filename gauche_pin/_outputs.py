@@ -6,18 +6,35 @@ work: :func:`output_folder` refuses a path that is a file, that cannot be
 created or written, or that already holds files (unless ``overwrite``), with
 a one-line :class:`~gauche_pin.errors.OutputPathError`. :func:`new_run_folder`
 gives a run its own fresh folder ``<root>/<name>/<NNN>`` and points
-``<root>/<name>/latest`` at it.
+``<root>/<name>/latest`` at it; :func:`run_folder` is the choice of a run's
+command: the folder it was given, checked, or a fresh numbered one.
+
+**One run per folder.** A run records the files it wrote in its folder's
+:data:`MANIFEST`. Writing a run into a folder that holds an earlier one
+(``overwrite``) first removes the files that run listed
+(:func:`clear_earlier_run`), and only those: a file the manifest does not
+name (the user's notes, a README) is never deleted, nor is any folder.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import tempfile
-from pathlib import Path
+from collections.abc import Iterable
+from pathlib import Path, PurePosixPath
 
 from .errors import OutputPathError
 
-__all__ = ["new_run_folder", "output_folder"]
+__all__ = ["MANIFEST", "clear_earlier_run", "discard_run_folder", "new_run_folder",
+           "output_folder", "record_run", "run_folder"]
+
+MANIFEST = "manifest.json"
+"""The file, in a run's folder, that lists the files the run wrote (paths
+relative to the folder): ``{"files": ["log.csv", ...]}``."""
+
+LATEST = "latest"
+"""The link, beside the numbered run folders, to the newest one."""
 
 
 def output_folder(path: str | Path, *, overwrite: bool = False, what: str = "output folder",
@@ -63,9 +80,10 @@ def output_folder(path: str | Path, *, overwrite: bool = False, what: str = "out
         earlier = sorted(e.name for e in p.iterdir() if e.name not in allow)
         if earlier:
             shown = ", ".join(earlier[:3]) + (", ..." if len(earlier) > 3 else "")
-            raise OutputPathError(str(p), f"the {what} already holds {len(earlier)} "
-                                  f"entries ({shown}); pass --overwrite (overwrite=True) to "
-                                  "write into it, or choose another folder")
+            entries = "1 entry" if len(earlier) == 1 else f"{len(earlier)} entries"
+            raise OutputPathError(str(p), f"the {what} already holds {entries} ({shown}); "
+                                  "pass --overwrite (overwrite=True) to write into it, or "
+                                  "choose another folder")
     return p
 
 
@@ -75,9 +93,15 @@ def new_run_folder(root: str | Path, name: str) -> Path:
     at it (a symbolic link; a text file holding the folder's name where the
     file system has no links).
 
+    Args:
+        root: the folder of every task's runs (``runs``).
+        name: the task's name, one path component (``wood``).
+
     Raises:
-        OutputPathError: the folders cannot be created or written.
+        OutputPathError: a name that is not one folder name, or folders that
+            cannot be created or written.
     """
+    _check_name(name)
     base = output_folder(Path(root) / name, overwrite=True, what="runs folder")
     taken = [int(e.name) for e in base.iterdir() if e.is_dir() and e.name.isdigit()]
     number = max(taken, default=0) + 1
@@ -96,7 +120,7 @@ def new_run_folder(root: str | Path, name: str) -> Path:
 
 
 def _point_latest(base: Path, target: str) -> None:
-    latest = base / "latest"
+    latest = base / LATEST
     staging = base / f".latest-{os.getpid()}"
     try:
         if staging.is_symlink() or staging.exists():
@@ -110,3 +134,148 @@ def _point_latest(base: Path, target: str) -> None:
             raise OutputPathError(str(latest), "is a folder, not the link to the newest "
                                   "run; rename it") from exc
         latest.write_text(target + "\n", encoding="utf-8")
+
+
+def _check_name(name: str) -> None:
+    if (not isinstance(name, str) or name.strip() in ("", ".", "..") or "/" in name
+            or "\\" in name or "\0" in name):
+        raise OutputPathError(repr(name), "a run's name must be one folder name (no '/'); "
+                              "set the task's name")
+
+
+def run_folder(out: str | Path | None, name: str, *, root: str | Path = "runs",
+               overwrite: bool = False) -> Path:
+    """The folder a run writes into, checked before the run starts.
+
+    Args:
+        out: the folder asked for (``--out``), checked by
+            :func:`output_folder` (an empty one, or any with ``overwrite``);
+            None: a fresh numbered folder ``<root>/<name>/NNN``
+            (:func:`new_run_folder`), created now.
+        name: the run's name (the task's), for the numbered folder.
+        root: where the numbered folders go.
+        overwrite: accept a non-empty ``out`` (see :func:`clear_earlier_run`).
+
+    Raises:
+        OutputPathError: ``out`` is empty (``""``: give a folder or nothing),
+            a file, under a file, not writable, or non-empty without
+            ``overwrite``; or ``<root>/<name>`` cannot be made.
+    """
+    if out is None:
+        return new_run_folder(root, name)
+    return output_folder(out, overwrite=overwrite)
+
+
+def discard_run_folder(folder: str | Path) -> bool:
+    """Undo :func:`new_run_folder` after a run that wrote nothing: remove
+    ``folder`` if it is a numbered run folder and still empty, and point
+    ``latest`` back at the newest run left (or remove the link if none is).
+    Anything else (a folder that holds files, one not numbered) is left as
+    it is. Returns whether the folder was removed.
+    """
+    path = Path(folder)
+    if not path.name.isdigit() or not path.is_dir() or path.is_symlink():
+        return False
+    try:
+        path.rmdir()  # only ever removes an empty folder
+    except OSError:
+        return False
+    base = path.parent
+    latest = base / LATEST
+    try:
+        pointed = os.readlink(latest) if latest.is_symlink() else (
+            latest.read_text(encoding="utf-8").strip() if latest.is_file() else None)
+    except OSError:
+        return True
+    if pointed != path.name:
+        return True  # a newer run took the link meanwhile
+    left = [int(e.name) for e in base.iterdir() if e.is_dir() and e.name.isdigit()]
+    if left:
+        _point_latest(base, f"{max(left):03d}")
+    elif latest.is_symlink() or latest.is_file():
+        latest.unlink()
+    return True
+
+
+def _manifest_files(folder: Path) -> list[PurePosixPath]:
+    """The files the manifest in ``folder`` lists (safe relative paths only)."""
+    path = folder / MANIFEST
+    if not path.is_file():
+        return []
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise OutputPathError(str(path), f"is not a run's manifest ({exc}); move it "
+                              "away or choose another folder") from exc
+    names = data.get("files") if isinstance(data, dict) else None
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise OutputPathError(str(path), "is not a run's manifest (no list of files); move "
+                              "it away or choose another folder")
+    out = []
+    for name in names:
+        rel = PurePosixPath(name)
+        if name and not rel.is_absolute() and ".." not in rel.parts and rel != PurePosixPath("."):
+            out.append(rel)
+    return out
+
+
+def clear_earlier_run(folder: str | Path, keep: Iterable[str | Path] = ()) -> list[Path]:
+    """Remove the files of the earlier run in ``folder``: those its manifest
+    lists (regular files only, never a folder or a link), except ``keep``,
+    and the manifest itself. Files the manifest does not name stay. Returns
+    the files removed.
+
+    Raises:
+        OutputPathError: a manifest that cannot be read, or a listed file
+            that cannot be removed.
+    """
+    base = Path(folder)
+    kept = {_relative(base, k) for k in keep}
+    removed = []
+    for rel in _manifest_files(base):
+        path = base.joinpath(*rel.parts)
+        if str(rel) in kept or path.is_symlink() or not path.is_file():
+            continue
+        try:
+            path.unlink()
+        except OSError as exc:
+            raise OutputPathError(str(path), f"the earlier run's file cannot be removed: "
+                                  f"{exc.strerror or exc}") from exc
+        removed.append(path)
+    manifest = base / MANIFEST
+    if manifest.is_file() and not manifest.is_symlink() and MANIFEST not in kept:
+        manifest.unlink()
+    return removed
+
+
+def record_run(folder: str | Path, files: Iterable[str | Path]) -> Path:
+    """Write the manifest of a run that wrote ``files`` into ``folder``,
+    after removing the files an earlier run's manifest there lists that this
+    run did not write (:func:`clear_earlier_run`): the folder then holds one
+    run. Returns the manifest's path.
+
+    Raises:
+        OutputPathError: a file outside ``folder``, or one that cannot be
+            removed or written.
+    """
+    base = Path(folder)
+    names = sorted({_relative(base, f) for f in files} - {MANIFEST})
+    clear_earlier_run(base, keep=names)
+    path = base / MANIFEST
+    try:
+        path.write_text(json.dumps({"files": names}, indent=2) + "\n", encoding="utf-8")
+    except OSError as exc:
+        raise OutputPathError(str(path), f"cannot be written: {exc.strerror or exc}") from exc
+    return path
+
+
+def _relative(base: Path, file: str | Path) -> str:
+    """``file`` (absolute, or relative to the working directory or to
+    ``base``) as a POSIX path relative to ``base``."""
+    path = Path(file)
+    for candidate in (path, base / path):
+        try:
+            return PurePosixPath(candidate.absolute().relative_to(base.absolute())).as_posix()
+        except ValueError:
+            continue
+    raise OutputPathError(str(file), f"is not in the run's folder {base}")

@@ -234,13 +234,16 @@ class MissingFileError(GauchePinError, FileNotFoundError):
     Attributes:
         path: The missing path.
         what: What the file is (``"task file"``, ...).
+        hint: What to give instead (the shipped task files' names, ...), or "".
     """
 
     path: str
     what: str
+    hint: str
 
-    def __init__(self, path: str, what: str = "file") -> None:
-        GauchePinError.__init__(self, f"{what} not found: {path}", path=path, what=what)
+    def __init__(self, path: str, what: str = "file", hint: str = "") -> None:
+        GauchePinError.__init__(self, f"{what} not found: {path}" + (f"; {hint}" if hint else ""),
+                                path=path, what=what, hint=hint)
 
 
 class OutputPathError(GauchePinError, OSError):

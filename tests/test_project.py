@@ -35,6 +35,51 @@ def test_example_forward_kinematics_writes_its_table(tmp_path: Path) -> None:
     assert [r["iterations"] for r in kinematic][4:] == [9, 9]
 
 
+def test_examples_write_a_new_run_folder_each_time(tmp_path: Path) -> None:
+    """Issue 10 items 1 and 14: the examples wrote into fixed folders (one
+    into out/, the others into runs/), a second run over the first; each
+    run now gets runs/<example>/NNN, and a used --out is refused."""
+    script = str(ROOT / "examples" / "forward_kinematics.py")
+    for _ in range(2):
+        subprocess.run([sys.executable, script], cwd=tmp_path, check=True, capture_output=True,
+                       text=True, timeout=300)
+    base = tmp_path / "runs" / "forward_kinematics"
+    assert sorted(p.name for p in base.iterdir()) == ["001", "002", "latest"]
+    assert (base / "001" / "table_3_1.json").is_file() and (base / "latest").resolve() == (
+        base / "002").resolve()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["runs"]  # no out/
+    bad = subprocess.run([sys.executable, script, "--out", str(base / "001")], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr
+    assert "already holds 1 entry" in bad.stderr.splitlines()[-1]
+    for path in sorted((ROOT / "examples").glob("*.py")):  # the same convention in each
+        text = path.read_text(encoding="utf-8")
+        assert f'run_folder(args.out, "{path.stem}", overwrite=args.overwrite)' in text, path
+        assert '"--overwrite"' in text and 'default="runs' not in text, path
+
+
+def test_the_task_files_are_package_data() -> None:
+    """controllers/*.toml are installed as gauche_pin.controllers (found by
+    name outside the clone: tests/test_tasks.py runs one by name)."""
+    import tomllib
+
+    setuptools = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    assert setuptools["package-dir"]["gauche_pin.controllers"] == "controllers"
+    assert "gauche_pin.controllers" in setuptools["packages"]
+    assert "*.toml" in setuptools["package-data"]["gauche_pin.controllers"]
+    from gauche_pin.tasks.base import shipped_tasks
+
+    shipped = shipped_tasks()
+    assert set(shipped) == {p.stem for p in (ROOT / "controllers").glob("*.toml")
+                            if "[task]" in p.read_text(encoding="utf-8")}
+    assert {"contour_wood", "contour_coil", "contour_spanner", "crank"} <= set(shipped)
+
+
+def test_run_outputs_are_ignored_by_git() -> None:
+    ignored = (ROOT / ".gitignore").read_text(encoding="utf-8").split()
+    assert "runs/" in ignored and "atlases/" in ignored
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("example, files", [
     ("contour_following", ["link_comparison.json", "wood/stats.json",

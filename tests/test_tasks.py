@@ -294,3 +294,33 @@ def test_gauche_pin_run_writes_the_outputs_and_prints_the_summary(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "gauche_pin.cli", "run",
                           str(tmp_path / "none.toml")], capture_output=True, text=True)
     assert bad.returncode == 2 and "MissingFileError" in bad.stderr
+
+
+def test_a_shipped_task_runs_by_name_from_any_directory(tmp_path):
+    """Issue 10 item 14: the task files are package data, found by name
+    (`gauche-pin run contour_wood`, `load_task("contour_wood")`) outside the
+    clone; a name that is neither a file nor a shipped task lists them."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "gauche_pin.cli", "run", "contour_wood", "--max-time", "3",
+         "--preset", "ideal", "--quiet"], cwd=tmp_path, capture_output=True, text=True,
+        timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    run = json.loads((tmp_path / "runs" / "wood" / "001" / "run.json").read_text())
+    assert Path(run["source"]).name == "contour_wood.toml" and Path(run["source"]).is_file()
+    code = ("from gauche_pin.tasks import load_task; t = load_task('crank.toml'); "
+            "print(t.name, t.kind, load_task('contour_coil').params.object)")
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
+                         text=True, timeout=120, check=True).stdout.split()
+    assert out == ["crank", "crank", "contactor_coil"]
+    bad = subprocess.run([sys.executable, "-m", "gauche_pin.cli", "run", "contour_wod"],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1, bad.stderr
+    message = json.loads(bad.stderr)["message"]
+    assert "contour_wod" in message
+    for name in ("contour_coil", "contour_spanner", "contour_wood", "crank"):
+        assert name in message
+    assert "hybrid_force" not in message  # a controller's file, not a task
+    with pytest.raises(MissingFileError, match="the shipped ones: contour_coil"):
+        load_task("controllers/nosuch.toml")
+    assert load_task(ROOT / "controllers" / "contour_wood.toml").source == str(
+        ROOT / "controllers" / "contour_wood.toml")  # a path still works

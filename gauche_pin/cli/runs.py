@@ -1,5 +1,19 @@
 """``gauche-pin run`` and ``replay``: the report's experiments (on the task's emulator or a
-remote robot), and saved runs in the browser."""
+remote robot), and saved runs in the browser.
+
+**Where a run writes.** By default each run gets a fresh numbered folder,
+``runs/<name>/001``, ``002``, ... (``<name>`` the task's ``name``), and
+``runs/<name>/latest`` links to the newest; a run that fails before writing
+leaves no folder. ``--out DIR`` writes into DIR, which must be empty or new
+unless ``--overwrite``. The output is checked before anything is simulated:
+a bad one (``''``, a file, a folder under a file, one that cannot be
+written, a non-empty one) is a one-line error with exit status 2.
+
+**The viewer** (``--view``) draws at most 25 frames per second of robot time
+and of wall time (:data:`gauche_pin.viz.live.LIVE_RATE`), on ``--port``
+(default: any free one), opening the browser unless ``--no-browser``; after
+the run it keeps serving until Ctrl-C, in a terminal or with ``--keep-open``.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +22,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from .._outputs import discard_run_folder, run_folder
 from ..errors import ConfigurationError, MissingFileError
 from ..hardware.params import PRESETS
 from ._common import progress_bar
@@ -44,7 +59,7 @@ def _remote(args: argparse.Namespace) -> Any:
 def _cmd_run(args: argparse.Namespace) -> int:
     from ..tasks import load_task
 
-    task = load_task(args.task)
+    task = load_task(args.task)  # a file, or a shipped task's name
     changes: dict[str, Any] = {}
     if args.preset is not None:
         changes["preset"] = args.preset
@@ -56,21 +71,33 @@ def _cmd_run(args: argparse.Namespace) -> int:
         changes["max_time"] = args.max_time
     if changes:
         task = task.replace(**changes)
-    out = Path(args.out) if args.out else Path("runs") / task.name
-    robot = _remote(args)
-    viewer = None
+    _check_viewer_options(args)
+    if args.overwrite and args.out is None:
+        raise ConfigurationError("--overwrite goes with --out DIR (without --out, every run "
+                                 "gets a new folder runs/<name>/NNN)", key="overwrite")
+    # The output first, before connecting, serving or simulating anything.
+    fresh = args.out is None or not Path(args.out).exists()
+    out = run_folder(args.out, task.name, overwrite=args.overwrite)
+    robot = viewer = None
     try:
-        if args.view:
-            from ..viz import Viewer
-
-            viewer = Viewer.for_task(task)
-            print(f"viewer (this machine only): {viewer.url}", file=sys.stderr)
-            viewer.open()
+        robot = _remote(args)
+        viewer = _viewer(args, task)
         progress = None if args.quiet else progress_bar(sys.stderr)
-        result = task.run(robot=robot, out=out, progress=progress, viewer=viewer)
+        try:
+            result = task.run(robot=robot, out=out, progress=progress, viewer=viewer,
+                              overwrite=args.overwrite)
+        except KeyboardInterrupt:
+            print("interrupted", file=sys.stderr)
+            _discard(out, fresh, args.out is None)
+            return 130
         print(task.summary(result))
+        if args.out is None:
+            print(f"  {out.parent / 'latest'} links to it (the newest run of {task.name})")
         if viewer is not None:
-            _serve_until_interrupted(viewer)
+            _serve_until_interrupted(viewer, args.keep_open)
+    except BaseException:
+        _discard(out, fresh, args.out is None)
+        raise
     finally:
         if viewer is not None:
             viewer.close()
@@ -79,42 +106,102 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _serve_until_interrupted(viewer: Any) -> None:
-    """Keep the viewer's page up after the run, until Ctrl-C (interactive
-    sessions only)."""
+def _discard(folder: Path, fresh: bool, numbered: bool) -> None:
+    """After a failed run: remove the folder made for it if it is still
+    empty (and point ``latest`` back at the newest run)."""
+    if numbered:
+        discard_run_folder(folder)
+    elif fresh:
+        try:
+            folder.rmdir()  # only ever removes an empty folder
+        except OSError:
+            pass
+
+
+def _check_viewer_options(args: argparse.Namespace) -> None:
+    """``--port``, ``--no-browser`` and ``--keep-open`` go with a viewer."""
+    if not getattr(args, "view", True):
+        for flag, given in (("--port", args.port is not None), ("--no-browser", args.no_browser),
+                            ("--keep-open", args.keep_open)):
+            if given:
+                raise ConfigurationError(f"{flag} goes with --view", key=flag[2:])
+
+
+def _viewer(args: argparse.Namespace, task: Any = None) -> Any:
+    """The viewer of ``--view`` (or of ``replay``) on ``--port``, its page
+    opened unless ``--no-browser``; None without ``--view``."""
+    if not getattr(args, "view", True):
+        return None
+    from ..viz import Viewer
+
+    port = 0 if args.port is None else args.port
+    viewer = Viewer(port=port) if task is None else Viewer.for_task(task, port=port)
+    print(f"viewer (this machine only): {viewer.url}", file=sys.stderr)
+    if not args.no_browser:
+        viewer.open()
+    return viewer
+
+
+def _serve_until_interrupted(viewer: Any, keep_open: bool = False) -> None:
+    """Keep the viewer's page up after the run until Ctrl-C: with
+    ``keep_open``, or in an interactive session (stdin a terminal)."""
     import time
 
-    if not sys.stdin.isatty():
+    if not (keep_open or sys.stdin.isatty()):
+        print("viewer closed with the run (--keep-open keeps it up until Ctrl-C)",
+              file=sys.stderr)
         return
-    print(f"viewer still at {viewer.url}; Ctrl-C to stop", file=sys.stderr)
+    sys.stdout.flush()  # the summary, before waiting
+    print(f"viewer still at {viewer.url}; Ctrl-C to stop", file=sys.stderr, flush=True)
     try:
         while True:
             time.sleep(0.5)
     except KeyboardInterrupt:
-        pass
+        print("viewer stopped", file=sys.stderr)
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
     from ..tasks import RunLog
-    from ..viz import Viewer, replay
+    from ..viz import replay
 
     log = RunLog.load(args.folder)
-    with Viewer() as viewer:
-        print(f"viewer (this machine only): {viewer.url}", file=sys.stderr)
-        viewer.open()
-        frames = replay(viewer, log, speed=args.speed)
+    with _viewer(args) as viewer:
+        try:
+            frames = replay(viewer, log, speed=args.speed)
+        except KeyboardInterrupt:
+            print("replay interrupted", file=sys.stderr)
+            return 130
         print(f"replayed {frames} frames of {args.folder}", file=sys.stderr)
-        _serve_until_interrupted(viewer)
+        _serve_until_interrupted(viewer, args.keep_open)
     return 0
+
+
+def _add_viewer_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--port", type=int, metavar="PORT",
+                   help="the viewer's TCP port on 127.0.0.1 (default: any free one)")
+    p.add_argument("--no-browser", action="store_true",
+                   help="do not open the browser (open the printed URL yourself)")
+    p.add_argument("--keep-open", action="store_true",
+                   help="keep the viewer up after the run until Ctrl-C, also when not run "
+                        "from a terminal (in a terminal it always does)")
 
 
 def register(sub: Any, common: argparse.ArgumentParser) -> None:
     """Add ``run`` and ``replay`` to the subcommands ``sub``."""
     p = sub.add_parser("run", help="run an experiment from its TOML definition")
-    p.add_argument("task", help="the task file, e.g. controllers/contour_wood.toml")
-    p.add_argument("--out", help="output folder (default runs/<name>)")
+    p.add_argument("task", help="a task file (e.g. controllers/contour_wood.toml), or the name "
+                                "of a shipped one: contour_wood, contour_coil, contour_spanner, "
+                                "crank")
+    p.add_argument("--out", metavar="DIR",
+                   help="output folder, new or empty (default: a new numbered folder "
+                        "runs/<name>/NNN, runs/<name>/latest linking to the newest)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="with --out: write into a non-empty folder (an earlier run's files "
+                        "there are replaced; other files stay)")
     p.add_argument("--view", action="store_true",
-                   help="show the run in the browser (a local meshcat viewer)")
+                   help="show the run in the browser (a local meshcat viewer, at most 25 "
+                        "frames/s)")
+    _add_viewer_options(p)
     p.add_argument("--preset", choices=list(PRESETS),
                    help="override the task's link preset")
     p.add_argument("--seed", type=int, help="override the task's seed")
@@ -130,4 +217,5 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p = sub.add_parser("replay", help="show a saved run in the browser")
     p.add_argument("folder", help="a run's output folder (its log.csv and run.json)")
     p.add_argument("--speed", type=float, default=1.0, help="replay speed (× real time)")
+    _add_viewer_options(p)
     p.set_defaults(run=_cmd_replay)

@@ -25,6 +25,17 @@ only, or on an emulator it builds from its ``preset``, ``seed``,
 ``[emulator]`` table and :meth:`Task.scene` (:meth:`Task.make_robot`). The
 scene (the object and the tool, the crank) is the emulator's setup; on
 another robot the operator installs it as the task describes it.
+
+**Shipped tasks.** The package ships the report's task files
+(``controllers/*.toml``, installed as ``gauche_pin.controllers``):
+``load_task("contour_wood")`` finds one by name from any directory
+(:func:`shipped_tasks`, :func:`task_file`); a path to a file is read first.
+
+**Outputs.** :meth:`Task.run` checks its output folder before the run: it
+refuses a non-empty one unless ``overwrite``, and writes a manifest of the
+files the run wrote, so that a folder holds one run's files
+(:mod:`gauche_pin._outputs`; ``gauche-pin run`` gives each run a fresh
+numbered folder ``runs/<name>/NNN``, :func:`run_folder`).
 """
 
 from __future__ import annotations
@@ -33,15 +44,18 @@ import abc
 import dataclasses
 import math
 import time
+import tomllib
 import typing
 from collections.abc import Callable
+from importlib import resources
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar, Literal
+from typing import TYPE_CHECKING, Any, ClassVar, Literal, Protocol
 
 from .._config import Params, build, load_toml, param
+from .._outputs import output_folder, record_run, run_folder
 from ..control.base import controller_from_table, link_limits
 from ..control.cycle import QPController
-from ..errors import ConfigurationError
+from ..errors import ConfigurationError, MissingFileError
 from ..geometry import Geometry
 from ..hardware.interface import Robot
 from ..hardware.params import DEFAULT_PRESET, PRESETS, EmulatorParams, from_mapping
@@ -51,13 +65,33 @@ from .log import RunLog
 if TYPE_CHECKING:  # pragma: no cover
     from ..simulation.scene import Scene
 
-__all__ = ["TASKS", "Progress", "Task", "TaskParams", "TaskResult", "load_task"]
+__all__ = ["TASKS", "LiveDrawer", "LiveViewer", "Progress", "Task", "TaskParams", "TaskResult",
+           "load_task", "run_folder", "shipped_tasks", "task_file"]
 
 TASKS: dict[str, type[Task]] = {}
 """Task classes by registry name."""
 
 Progress = Callable[[float, str], None]
 """A progress callback: (fraction done in [0, 1], a short status text)."""
+
+
+class LiveDrawer(Protocol):
+    """What a task's loop draws a run with: ``draw`` a frame (see
+    :meth:`gauche_pin.viz.Viewer.draw`), and ``flush`` the last one."""
+
+    def draw(self, pose: Any, leg_forces: Any = None, contact_force: Any = None,
+             contour: Any = None, *, force_point: Any = None) -> None: ...
+
+    def flush(self) -> None: ...
+
+
+@typing.runtime_checkable
+class LiveViewer(Protocol):
+    """A viewer that draws a run at a bounded rate (a
+    :class:`gauche_pin.viz.Viewer`): ``live(clock)`` gives the drawer of one
+    run, ``clock`` reading the robot's time [s]."""
+
+    def live(self, clock: Callable[[], float]) -> LiveDrawer: ...
 
 
 @dataclasses.dataclass(frozen=True)
@@ -229,7 +263,8 @@ class Task(abc.ABC):
     # -- the run ------------------------------------------------------------------
 
     def run(self, *, robot: Robot | None = None, out: str | Path | None = None,
-            progress: Progress | None = None, viewer: Any = None) -> TaskResult:
+            progress: Progress | None = None, viewer: Any = None,
+            overwrite: bool = False) -> TaskResult:
         """Run the experiment; write the log, figures and statistics into
         ``out`` when given.
 
@@ -237,20 +272,42 @@ class Task(abc.ABC):
             robot: the robot to run on (its scene set up as :meth:`scene`
                 describes it); default the emulator of :meth:`make_robot`,
                 closed after the run.
-            out: output folder (created).
+            out: output folder (created), checked before the run starts. It
+                must be empty unless ``overwrite``; the run then writes a
+                ``manifest.json`` listing its files.
             progress: called with (fraction, text) as the run goes.
-            viewer: a :class:`gauche_pin.viz.Viewer` to draw the run in.
+            viewer: a :class:`gauche_pin.viz.Viewer` to draw the run in, at a
+                bounded rate (:meth:`~gauche_pin.viz.Viewer.live`: at most
+                :data:`~gauche_pin.viz.live.LIVE_RATE` frames per second of
+                robot time and of wall time, the last state drawn at the end);
+                any other object with ``draw`` is given every cycle.
+            overwrite: write into a non-empty ``out``: the files of an earlier
+                run there (those its manifest lists) are replaced or removed,
+                when this run writes its own; other files stay.
+
+        Raises:
+            OutputPathError: ``out`` is empty (``""``), a file, under a file,
+                not writable, or non-empty without ``overwrite``; raised
+                before the robot is made.
         """
+        folder = None if out is None else output_folder(out, overwrite=overwrite)
         owned = robot is None
         bot = self.make_robot() if robot is None else robot
         if not isinstance(bot, Robot):
             raise ConfigurationError(f"robot must be a Robot, got {bot!r}", key="robot")
+        drawer = viewer.live(lambda: bot.time) if isinstance(viewer, LiveViewer) else viewer
         try:
             self.prepare(bot)
-            return self.execute(bot, out=out, progress=progress, viewer=viewer)
+            result = self.execute(bot, out=folder, progress=progress, viewer=drawer)
+            if drawer is not viewer:
+                drawer.flush()  # the run's last state
         finally:
             if owned:
                 bot.close()
+        if folder is not None and result.files:
+            manifest = record_run(folder, result.files)
+            result = dataclasses.replace(result, files=(*result.files, manifest))
+        return result
 
     @abc.abstractmethod
     def execute(self, robot: Robot, *, out: str | Path | None, progress: Progress | None,
@@ -296,13 +353,66 @@ def _robot_words(robot: dict[str, Any]) -> str:
     return str(robot.get("robot", "robot"))
 
 
-def load_task(path: str | Path) -> Task:
-    """The task of a TOML file (see the module docstring).
+def _shipped_files() -> list[Path]:
+    """The ``*.toml`` of the installed ``controllers/`` folder (the namespace
+    package ``gauche_pin.controllers``), or of the clone's beside the package
+    (an editable install, whose mapped folder is not importable)."""
+    try:
+        root = resources.files("gauche_pin.controllers")
+        files = [Path(str(f)) for f in root.iterdir() if f.name.endswith(".toml")]
+    except (ModuleNotFoundError, TypeError, OSError):
+        files = list((Path(__file__).resolve().parents[2] / "controllers").glob("*.toml"))
+    return sorted(files, key=lambda f: f.name)
+
+
+def shipped_tasks() -> dict[str, Path]:
+    """The task files shipped with the package, by name (the file's stem,
+    ``"contour_wood"``): the ``controllers/*.toml`` that hold a ``[task]``
+    table (the others define controllers only)."""
+    found = {}
+    for path in _shipped_files():
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+            continue  # load_task names the file and the fault when it is asked for
+        if isinstance(data.get("task"), dict):
+            found[path.stem] = path
+    return found
+
+
+def task_file(task: str | Path) -> Path:
+    """The file ``task`` names: a path to an existing file, else the name of
+    a shipped task (``"contour_wood"`` or ``"contour_wood.toml"``, see
+    :func:`shipped_tasks`), from any working directory.
 
     Raises:
-        MissingFileError: no such file.
+        MissingFileError: neither a file nor a shipped task's name; the
+            message lists the shipped tasks.
+    """
+    path = Path(task)
+    if path.is_file():
+        return path
+    shipped = shipped_tasks()
+    if str(task) and len(path.parts) == 1:
+        stem = path.stem if path.suffix == ".toml" else path.name
+        if stem in shipped:
+            return shipped[stem]
+    raise MissingFileError(str(task), "task file", hint=(
+        f"not a file nor a shipped task; the shipped ones: {', '.join(shipped) or 'none'} "
+        "(gauche-pin run NAME, load_task(NAME)), or give the path of a task file"))
+
+
+def load_task(path: str | Path) -> Task:
+    """The task of a TOML file, or of a shipped task by name
+    (``load_task("contour_wood")``; see :func:`task_file` and the module
+    docstring).
+
+    Raises:
+        MissingFileError: neither a file nor a shipped task (the message
+            lists the shipped ones).
         ConfigurationError: a malformed file, naming the file and the key.
     """
+    path = task_file(path)
     source = str(path)
     data = load_toml(path, "task file")
     unknown = sorted(set(data) - {"task", "controller", "emulator"})

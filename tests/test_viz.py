@@ -15,6 +15,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -565,6 +566,177 @@ def test_server_pushes_live_frames_to_a_connected_browser(geometry: gp.Geometry)
     for H, pose in zip(seen, poses, strict=True):
         np.testing.assert_allclose(H, pose.homogeneous)
     assert not server.running
+
+
+# -- a run drawn live (issue 10 item 12) -------------------------------------------------
+
+
+def test_live_view_sends_at_most_rate_frames_per_robot_and_wall_second(viewer: Viewer) -> None:
+    from gauche_pin.viz.live import LIVE_RATE
+
+    pose = viewer.geometry.nominal_pose
+    clocks = {"robot": 0.0, "wall": 0.0}
+    live = viewer.live(lambda: clocks["robot"])
+    live._wall = lambda: clocks["wall"]  # a wall clock the test drives
+    start = viewer.frames
+    for k in range(2000):  # 2 s of robot time in 1 ms cycles, the wall racing ahead
+        clocks["robot"], clocks["wall"] = 1e-3 * k, 1.0 * k
+        live.draw(pose, np.zeros(6), None, np.array([1e-5 * k, 0.0]))
+    assert live.offered == 2000 and live.sent == viewer.frames - start
+    assert 2 * LIVE_RATE <= live.sent <= 2 * LIVE_RATE + 1
+    live.flush()  # the last offered frame, drawn at the end
+    line = np.vstack([positions(viewer.scene.object(f"{CONTOUR}/{i}/line"))  # type: ignore[arg-type]
+                      for i in range(viewer._contour.n_chunks)])
+    assert len(np.unique(line[:, 0].round(9))) == 2000  # every point of the trace kept
+    np.testing.assert_allclose(line[-1, :2], [1e-5 * 1999, 0.0], atol=1e-9)
+    sent = live.sent
+    for k in range(2000, 4000):  # the robot racing ahead of a 1 ms wall clock: 2 s of wall time
+        clocks["robot"], clocks["wall"] = 1.0 * k, 2000.0 + 1e-3 * (k - 2000)
+        live.draw(pose)
+    assert 2 * LIVE_RATE <= live.sent - sent <= 2 * LIVE_RATE + 1
+    with pytest.raises(ConfigurationError):
+        viewer.live(lambda: 0.0, rate=0.0)
+
+
+def test_a_task_run_draws_a_bounded_number_of_frames_per_robot_second() -> None:
+    """`--view` drew every control cycle and made a run 2.4× slower; the
+    run now sends at most LIVE_RATE frames per second of robot time (the
+    headless viewer records every command sent), ending on its last pose."""
+    from gauche_pin.tasks import load_task
+    from gauche_pin.viz.live import LIVE_RATE
+
+    task = load_task(Path(__file__).resolve().parents[1] / "controllers" / "contour_wood.toml"
+                     ).replace(preset="ideal", max_time=3.0)
+    with Viewer.for_task(task, open_server=False) as viewer:
+        frames, transforms = viewer.frames, viewer.window.counts["set_transform"]
+        result = task.run(viewer=viewer)
+        drawn = viewer.frames - frames
+        assert len(result.log) >= 250  # control cycles offered (10 ms each)
+        assert 3 <= drawn <= LIVE_RATE * result.sim_time + 2, drawn
+        per_frame = 1 + 6 + 3  # the platform, six legs, the arrow's three parts
+        assert viewer.window.counts["set_transform"] - transforms <= per_frame * drawn
+        last = result.log
+        pose = pin.SE3(pin.exp3(np.array([last["rx"][-1], last["ry"][-1], last["rz"][-1]])),
+                       np.array([last["x"][-1], last["y"][-1], last["z"][-1]]))
+        np.testing.assert_allclose(viewer.scene.transform(PLATFORM), pose.homogeneous,
+                                   atol=1e-9)
+
+
+def test_a_port_that_cannot_be_bound_is_a_configuration_error() -> None:
+    taken = socket.socket()
+    taken.bind(("127.0.0.1", 0))
+    taken.listen()
+    try:
+        with pytest.raises(ConfigurationError, match=r"cannot listen on .*--port") as info:
+            Viewer(port=taken.getsockname()[1])
+        assert info.value.key == "port"
+    finally:
+        taken.close()
+
+
+def test_a_browser_tab_closed_mid_stream_is_dropped_quietly(
+        caplog: pytest.LogCaptureFixture) -> None:
+    """A tab closed while messages are in flight failed their writes, which
+    asyncio reported as "Task exception was never retrieved ...
+    WebSocketClosedError" tracebacks during the run."""
+    import base64
+    import gc
+    import logging
+    import struct
+
+    caplog.set_level(logging.WARNING)
+    with Viewer() as viewer:
+        server = viewer.server
+        rng = np.random.default_rng(0)
+        for _ in range(3):  # three tabs, each closed abruptly with writes pending
+            tab = socket.socket()
+            tab.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)  # it reads nothing
+            tab.connect(("127.0.0.1", server.port))
+            key = base64.b64encode(os.urandom(16)).decode()
+            tab.sendall((f"GET /{server.token}/ws HTTP/1.1\r\nHost: 127.0.0.1:{server.port}\r\n"
+                         "Upgrade: websocket\r\nConnection: Upgrade\r\n"
+                         f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n"
+                         ).encode())
+            assert tab.recv(12) == b"HTTP/1.1 101"
+            assert server.wait_for_clients(1, 10)
+            for _ in range(40):  # megabytes the tab never reads
+                viewer.draw(viewer.geometry.nominal_pose, np.zeros(6),
+                            contour=rng.uniform(-0.03, 0.03, (3000, 3)))
+            time.sleep(0.3)  # the server's loop writes what the socket takes
+            tab.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+            tab.close()  # a reset, as a killed tab
+            deadline = time.monotonic() + 10
+            while server.n_clients and time.monotonic() < deadline:
+                viewer.draw(viewer.geometry.nominal_pose, np.zeros(6))
+                time.sleep(0.01)
+            assert server.n_clients == 0
+            gc.collect()
+    gc.collect()
+    noisy = [r for r in caplog.records if r.levelno >= logging.WARNING]
+    assert noisy == [], [r.getMessage()[:200] for r in noisy]
+
+
+def test_run_view_keeps_serving_after_the_run_until_ctrl_c(tmp_path: Path) -> None:
+    """`gauche-pin run --view` closed the page as the run ended; with
+    --keep-open it serves until Ctrl-C (a terminal does without it), on
+    --port, and --no-browser opens no browser."""
+    import selectors
+    import signal
+
+    free = socket.socket()
+    free.bind(("127.0.0.1", 0))
+    port = free.getsockname()[1]
+    free.close()
+    opened = tmp_path / "browser-opened"
+    browser = tmp_path / "browser.sh"  # what webbrowser would run ($BROWSER)
+    browser.write_text(f"#!/bin/sh\ntouch {opened}\n")
+    browser.chmod(0o755)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gauche_pin.cli", "run", "contour_wood", "--max-time", "3",
+         "--preset", "ideal", "--quiet", "--view", "--no-browser", "--keep-open", "--port",
+         str(port)], cwd=tmp_path, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True, env={**os.environ, "BROWSER": str(browser)})
+    try:
+        assert proc.stderr is not None
+        lines: list[str] = []
+        with selectors.DefaultSelector() as sel:
+            sel.register(proc.stderr, selectors.EVENT_READ)
+            deadline = time.monotonic() + 120
+            while not any("Ctrl-C" in line for line in lines) and time.monotonic() < deadline:
+                if sel.select(timeout=1.0):
+                    line = proc.stderr.readline()
+                    if not line:
+                        break
+                    lines.append(line)
+        waiting = next((line for line in lines if "Ctrl-C" in line), None)
+        assert waiting is not None, "".join(lines)
+        token = waiting.split(f"http://127.0.0.1:{port}/")[1].split("/")[0]
+        assert _get(port, f"/{token}/")[0] == 200  # the run is over, the page is up
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, err
+    assert "Traceback" not in err and "written to runs/wood/001/" in out
+    assert not opened.exists()
+    assert not _listening(port)
+
+
+def test_the_browser_opens_unless_no_browser(monkeypatch: pytest.MonkeyPatch) -> None:
+    import argparse
+    import webbrowser
+
+    from gauche_pin.cli import runs
+
+    calls: list[str] = []
+    monkeypatch.setattr(webbrowser, "open", lambda url, new=0: calls.append(url) or True)
+    for no_browser in (False, True):
+        args = argparse.Namespace(view=True, port=None, no_browser=no_browser)
+        with runs._viewer(args) as viewer:
+            assert viewer.server.running
+    assert len(calls) == 1 and calls[0].startswith("http://127.0.0.1:")
 
 
 # -- a real browser ------------------------------------------------------------------------

@@ -1,4 +1,17 @@
-"""Following the emulator live: its ground truth, drawn as it runs.
+"""Drawing a run live: a task's frames at a bounded rate, and an emulator's truth.
+
+:class:`LiveView` is what :meth:`Task.run <gauche_pin.tasks.Task.run>` draws
+a run with (:meth:`Viewer.live <gauche_pin.viz.Viewer.live>`). The task's
+loop offers a frame every control cycle (16 ms of robot time on the
+shared-memory link, many times faster than real time on the emulator); a
+frame is sent to the browser only when at least ``1/rate`` has passed both
+in robot time and in wall time since the last one sent, so at most
+:data:`LIVE_RATE` frames go per second of either (drawing every cycle made a
+run 2.4× slower). The contour points of the frames not sent are kept (the
+trace stays complete), and :meth:`LiveView.flush` draws the last frame
+offered, so the scene ends on the run's last state.
+
+:class:`Follower` follows an emulator's ground truth as it runs.
 
 :class:`Follower` is the callback a :class:`~gauche_pin.viz.Viewer`
 subscribes to :meth:`Emulator.subscribe
@@ -21,7 +34,8 @@ the tool, or at the contact point when there is no tool (a crank's handle).
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -33,7 +47,82 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..hardware.truth import TruthState
     from .scene import Viewer
 
-__all__ = ["Follower"]
+__all__ = ["LIVE_RATE", "Follower", "LiveView"]
+
+LIVE_RATE = 25.0
+"""The most frames a live run sends per second of robot time, and per second
+of wall time [Hz]."""
+
+
+class LiveView:
+    """Draws a run's frames in ``viewer`` at a bounded rate (module doc).
+
+    Args:
+        viewer: the viewer.
+        clock: the robot's time [s] (``lambda: robot.time``).
+        rate: at most this many frames per second of robot time and of wall
+            time [Hz].
+        wall_clock: the wall clock [s] (default :func:`time.monotonic`).
+
+    Attributes:
+        offered: frames offered (:meth:`draw` calls).
+        sent: frames drawn in the viewer.
+
+    Raises:
+        ConfigurationError: ``rate`` is not > 0, or ``clock`` not callable.
+    """
+
+    def __init__(self, viewer: Viewer, clock: Callable[[], float], rate: float = LIVE_RATE,
+                 wall_clock: Callable[[], float] = time.monotonic) -> None:
+        r = as_scalar(rate, "rate")
+        if not r > 0.0:
+            raise ConfigurationError(f"rate must be > 0 Hz, got {rate!r}", key="rate")
+        if not callable(clock) or not callable(wall_clock):
+            raise ConfigurationError("clock and wall_clock must be callables returning seconds",
+                                     key="clock")
+        self.viewer = viewer
+        self.period = 1.0 / r  # [s], of robot time and of wall time
+        self._clock, self._wall = clock, wall_clock
+        self._last = (-np.inf, -np.inf)  # (robot, wall) time of the last frame sent [s]
+        self._pending: tuple[tuple[Any, ...], Any] | None = None
+        self.offered = 0
+        self.sent = 0
+
+    def draw(self, pose: Any, leg_forces: Any = None, contact_force: Any = None,
+             contour: Any = None, *, force_point: Any = None) -> None:
+        """Offer one frame (the arguments of :meth:`Viewer.draw
+        <gauche_pin.viz.Viewer.draw>`); it is drawn if the last frame sent is
+        ``1/rate`` old in robot time and in wall time, else kept as the
+        pending one. A single contour point is added to the trace either way.
+
+        Raises:
+            ViewerClosedError: the viewer was closed.
+        """
+        self.offered += 1
+        if contour is not None and np.ndim(contour) == 1:
+            self.viewer.add_trace(contour, pose)  # every point, drawn with the next frame
+            contour = None
+        now = (float(self._clock()), float(self._wall()))
+        # A frame is due once a period has passed on both clocks (within a
+        # microsecond: the robot's time is a sum of periods).
+        due = self.period - 1e-6
+        if now[0] - self._last[0] < due or now[1] - self._last[1] < due:
+            if self._pending is not None and contour is None:
+                contour = self._pending[0][3]  # keep a whole contour offered before
+            self._pending = ((pose, leg_forces, contact_force, contour), force_point)
+            return
+        self._last, self._pending = now, None
+        self._send((pose, leg_forces, contact_force, contour), force_point)
+
+    def flush(self) -> None:
+        """Draw the last frame offered if it was not drawn (the run's end)."""
+        pending, self._pending = self._pending, None
+        if pending is not None:
+            self._send(*pending)
+
+    def _send(self, frame: tuple[Any, ...], force_point: Any) -> None:
+        self.viewer.draw(*frame, force_point=force_point)
+        self.sent += 1
 
 
 class Follower:

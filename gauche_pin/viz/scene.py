@@ -29,7 +29,7 @@ from .cache import RecordingWindow, SceneCache
 from .colours import ARROW_SCALE, check_force_range, force_colours, leg_radius_scales
 from .contour import ContourLine, PointBuffer
 from .dependencies import import_meshcat
-from .live import Follower
+from .live import LIVE_RATE, Follower, LiveView
 from .placement import along_y, segments, y_to
 from .solids import (
     BASE,
@@ -76,7 +76,8 @@ class Viewer:
 
     Raises:
         MissingOptionalDependencyError: meshcat (or tornado) is not installed.
-        ConfigurationError: a bad argument.
+        ConfigurationError: a bad argument, or a port that cannot be bound
+            (key ``"port"``).
     """
 
     def __init__(self, geometry: Geometry | None = None, *, open_server: bool = True,
@@ -118,6 +119,7 @@ class Viewer:
         self.outline: Outline | None = None
         self.crank: Crank | None = None
         self._trace = PointBuffer()  # points added one by one, platform frame [m]
+        self._trace_drawn = True  # whether the drawn contour shows every point of _trace
         try:
             self._contour = ContourLine(self._node(CONTOUR), self._mc)
             build_robot(self._node, self._mc.geometry, geometry)
@@ -225,7 +227,8 @@ class Viewer:
             contour: the contour traced so far in the platform frame [m]:
                 (n, 3) points, or (n, 2) points (u, v) drawn at the tool's
                 height; or one point, (3,) or (2,), added to the viewer's own
-                trace; None leaves the drawn contour as it is.
+                trace (:meth:`add_trace`); None leaves the drawn contour as it
+                is, but for the points :meth:`add_trace` added since.
             force_point: (3,) world point of the arrow's tail [m]; default the
                 tool's position, else the crank's handle.
 
@@ -252,6 +255,8 @@ class Viewer:
                                          "first (show_objects(tool_position=...)) or pass "
                                          "force_point", key="contact_force")
         pts = None if contour is None else self._contour_points(contour, p, R)
+        if pts is None and not self._trace_drawn:
+            pts = (self._trace.points, self._trace.points)
         H = np.eye(4)
         H[:3, :3], H[:3, 3] = R, p
         self._node(PLATFORM).set_transform(H)
@@ -259,18 +264,42 @@ class Viewer:
         self._draw_arrow(point, F)
         if pts is not None:
             self._contour.draw(*pts)
+            self._trace_drawn = True
         if self.crank is not None:
             handle = p + R @ self.crank.handle
             self._node(f"{CRANK}/arm").set_transform(segments(
                 self.crank.centre[None], handle[None], np.array([0.002]))[0])
         self.frames += 1
 
+    def add_trace(self, point: Any, pose: Any) -> None:
+        """Add one point to the viewer's traced contour, without drawing: the
+        next :meth:`draw` shows it.
+
+        Args:
+            point: (u, v) in the platform frame [m], drawn at the tool's
+                height at ``pose``; or (3,), the point in the platform frame.
+            pose: the platform's pose when the point was traced
+                (:class:`pinocchio.SE3` or 4×4 matrix).
+
+        Raises:
+            ViewerClosedError: the viewer was closed.
+            InputShapeError, NonFiniteError: a malformed point or pose.
+        """
+        if self._closed:
+            raise ViewerClosedError("the viewer is closed")
+        p, R = split_pose(pose)
+        self._add_trace(point, p, R)
+
+    def _add_trace(self, point: Any, p: np.ndarray, R: np.ndarray) -> None:
+        q = as_array(point, "contour", (2,) if np.shape(point) == (2,) else (3,))
+        self._trace.append(q if len(q) == 3 else (*q, self._tool_height(p, R)))
+        self._trace_drawn = False
+
     def _contour_points(self, contour: Any, p: np.ndarray,
                         R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         c = np.asarray(contour, dtype=float)
         if c.ndim == 1:  # one point, added to the viewer's trace
-            q = as_array(c, "contour", (2,) if len(c) == 2 else (3,))
-            self._trace.append(q if len(q) == 3 else (*q, self._tool_height(p, R)))
+            self._add_trace(c, p, R)
             points = self._trace.points
             return points, points
         self._trace.clear()
@@ -323,8 +352,17 @@ class Viewer:
         """Remove the traced contour (and forget the points added one by one)."""
         self._contour.clear()
         self._trace.clear()
+        self._trace_drawn = True
 
     # -- live --------------------------------------------------------------------------
+
+    def live(self, clock: Callable[[], float], rate: float = LIVE_RATE) -> LiveView:
+        """A drawer of one run at a bounded rate (:class:`~gauche_pin.viz.live.LiveView`):
+        its ``draw`` takes this viewer's arguments, and sends at most ``rate``
+        frames per second of robot time (read from ``clock`` [s]) and of wall
+        time [Hz]; ``flush()`` draws the last frame. :meth:`Task.run
+        <gauche_pin.tasks.Task.run>` draws with it."""
+        return LiveView(self, clock, rate)
 
     def follow(self, emulator: Emulator, every: float | None = None,
                max_rate: float | None = 30.0) -> Callable[[], None]:

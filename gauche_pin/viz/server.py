@@ -81,9 +81,9 @@ class ViewerServer:
         start: start serving now (default); else call :meth:`start`.
 
     Raises:
-        ConfigurationError: a port outside 0..65535.
+        ConfigurationError: a port outside 0..65535, or one that cannot be
+            bound (taken, or privileged; key ``"port"``).
         MissingOptionalDependencyError: meshcat or tornado is not installed.
-        OSError: the port is taken.
     """
 
     def __init__(self, port: int = 0, *, start: bool = True) -> None:
@@ -121,8 +121,8 @@ class ViewerServer:
         """Bind 127.0.0.1 and serve from a daemon thread; returns once listening.
 
         Raises:
-            ConfigurationError: already started.
-            OSError: the port could not be bound.
+            ConfigurationError: already started, or the port could not be
+                bound (key ``"port"``).
         """
         if self._thread is not None:
             raise ConfigurationError("the viewer server was already started")
@@ -133,7 +133,13 @@ class ViewerServer:
             raise TimeoutError(f"the viewer server did not start within {timeout} s")
         if self._error is not None:
             self._thread.join(timeout)
-            raise self._error
+            error = self._error
+            if isinstance(error, OSError):
+                raise ConfigurationError(
+                    f"the viewer cannot listen on {HOST}:{self._requested_port}: "
+                    f"{error.strerror or error}; choose another --port (0: any free one)",
+                    key="port") from error
+            raise error
 
     def stop(self, timeout: float = 5.0) -> None:
         """Close the connections, stop serving and free the port (idempotent)."""
@@ -305,7 +311,19 @@ class ViewerServer:
 
 
 def _write(ws: ViewerSocket, packed: bytes) -> None:
+    """Write one message to a browser; a browser that left (a closed tab)
+    is dropped quietly, now or when the write fails later."""
     try:
-        ws.write_message(packed, binary=True)
+        future = ws.write_message(packed, binary=True)
     except Exception as exc:  # a browser that just left
         _LOG.debug("viewer: dropped a message to a closed websocket (%s)", exc)
+        return
+    future.add_done_callback(_written)
+
+
+def _written(future: asyncio.Future[None]) -> None:
+    """Retrieve a write's outcome: a tab closed while its messages were in
+    flight fails them (WebSocketClosedError), which asyncio would otherwise
+    report as a "Task exception was never retrieved" traceback."""
+    if not future.cancelled() and future.exception() is not None:
+        _LOG.debug("viewer: a browser left with messages in flight (%r)", future.exception())

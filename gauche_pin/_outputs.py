@@ -26,8 +26,11 @@ from pathlib import Path, PurePosixPath
 
 from .errors import OutputPathError
 
-__all__ = ["MANIFEST", "clear_earlier_run", "discard_run_folder", "new_run_folder",
-           "output_folder", "record_run", "run_folder"]
+__all__ = ["MANIFEST", "RUNS", "clear_earlier_run", "discard_run_folder", "missing_folders",
+           "new_run_folder", "output_folder", "record_run", "remove_empty_folders", "run_folder"]
+
+RUNS = Path("runs")
+"""Where the numbered run folders go by default (``runs/<name>/NNN``)."""
 
 MANIFEST = "manifest.json"
 """The file, in a run's folder, that lists the files the run wrote (paths
@@ -143,7 +146,7 @@ def _check_name(name: str) -> None:
                               "set the task's name")
 
 
-def run_folder(out: str | Path | None, name: str, *, root: str | Path = "runs",
+def run_folder(out: str | Path | None, name: str, *, root: str | Path = RUNS,
                overwrite: bool = False) -> Path:
     """The folder a run writes into, checked before the run starts.
 
@@ -195,6 +198,25 @@ def discard_run_folder(folder: str | Path) -> bool:
     elif latest.is_symlink() or latest.is_file():
         latest.unlink()
     return True
+
+
+def missing_folders(path: str | Path) -> list[Path]:
+    """``path`` and its ancestors that do not exist yet, deepest first: the
+    folders a command would create, to remove again (if still empty, with
+    :func:`remove_empty_folders`) when it fails before writing."""
+    p = Path(path)
+    return [q for q in (p, *p.parents) if q != Path(".") and not q.exists()
+            and not q.is_symlink()]
+
+
+def remove_empty_folders(folders: Iterable[str | Path]) -> None:
+    """Remove each of ``folders`` that is an empty folder (in the order
+    given, deepest first); anything else stays."""
+    for folder in folders:
+        try:
+            Path(folder).rmdir()  # only ever removes an empty folder
+        except OSError:
+            pass
 
 
 def _manifest_files(folder: Path) -> list[PurePosixPath]:

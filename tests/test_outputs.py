@@ -121,6 +121,23 @@ def test_a_second_run_keeps_the_first_runs_files(tmp_path: Path,
     assert sorted(written) == sorted(p.name for p in second.iterdir() if p.name != MANIFEST)
 
 
+def test_a_run_that_fails_before_writing_leaves_no_folder(tmp_path: Path,
+                                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    """The run folder is made before the run (to check it): a run that then
+    fails (no robot at that address) removes it, and the folders made for
+    it, and latest still links the newest run."""
+    monkeypatch.chdir(tmp_path)
+    nowhere = ["--robot", "tcp://127.0.0.1:1", "--token", "abc"]  # connection refused
+    assert main(["run", WOOD, *nowhere]) == 2
+    assert main(["run", WOOD, "--out", "a/b/c", *nowhere]) == 2
+    assert list(tmp_path.iterdir()) == []
+    assert main(["run", WOOD, *QUICK]) == 0
+    assert main(["run", WOOD, *nowhere]) == 2
+    base = tmp_path / "runs" / "wood"
+    assert sorted(p.name for p in base.iterdir()) == ["001", "latest"]
+    assert os.readlink(base / "latest") == "001"
+
+
 def test_a_non_empty_out_is_refused_before_simulating(tmp_path: Path,
                                                       capsys: pytest.CaptureFixture[str]) -> None:
     """Without --overwrite: exit status 2 at once (20 s of robot time would

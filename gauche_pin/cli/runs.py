@@ -22,7 +22,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .._outputs import discard_run_folder, run_folder
+from .._outputs import RUNS, discard_run_folder, missing_folders, remove_empty_folders, run_folder
 from ..errors import ConfigurationError, MissingFileError
 from ..hardware.params import PRESETS
 from ._common import progress_bar
@@ -76,7 +76,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise ConfigurationError("--overwrite goes with --out DIR (without --out, every run "
                                  "gets a new folder runs/<name>/NNN)", key="overwrite")
     # The output first, before connecting, serving or simulating anything.
-    fresh = args.out is None or not Path(args.out).exists()
+    made = missing_folders(RUNS / task.name if args.out is None else args.out)
     out = run_folder(args.out, task.name, overwrite=args.overwrite)
     robot = viewer = None
     try:
@@ -88,7 +88,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                               overwrite=args.overwrite)
         except KeyboardInterrupt:
             print("interrupted", file=sys.stderr)
-            _discard(out, fresh, args.out is None)
+            _discard(out, made, args.out is None)
             return 130
         print(task.summary(result))
         if args.out is None:
@@ -96,7 +96,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if viewer is not None:
             _serve_until_interrupted(viewer, args.keep_open)
     except BaseException:
-        _discard(out, fresh, args.out is None)
+        _discard(out, made, args.out is None)
         raise
     finally:
         if viewer is not None:
@@ -106,16 +106,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _discard(folder: Path, fresh: bool, numbered: bool) -> None:
-    """After a failed run: remove the folder made for it if it is still
-    empty (and point ``latest`` back at the newest run)."""
+def _discard(folder: Path, made: list[Path], numbered: bool) -> None:
+    """After a failed run: remove the folders made for it that are still
+    empty (pointing ``latest`` back at the newest run left)."""
     if numbered:
         discard_run_folder(folder)
-    elif fresh:
-        try:
-            folder.rmdir()  # only ever removes an empty folder
-        except OSError:
-            pass
+    remove_empty_folders(made)
 
 
 def _check_viewer_options(args: argparse.Namespace) -> None:

@@ -327,10 +327,15 @@ def test_every_plot_writes_a_png(tmp_path: Path) -> None:
     poly = fit_polygon(log.stack("u", "v")[:-1], tolerance=0.2 * MM)
     friction = edge_friction(poly, log)  # one edge without contact: no estimate drawn
     assert [e.n_points == 0 for e in friction].count(True) == 1
-    paths = plots.plot_all_contour(log, tmp_path / "set", polygon=poly, friction=friction)
+    wood = {"contour": "2.23", "filtered": "2.24", "force": "2.25", "band": "2.26"}
+    paths = plots.plot_all_contour(log, tmp_path / "set", polygon=poly, friction=friction,
+                                   numbers=wood)
     assert [p.name for p in paths] == [
-        "fig_2_16_contour_forces.png", "fig_2_17_force.png", "fig_2_18_filtered_contour.png",
-        "fig_2_22_force_band.png", "fig_2_31_polygon.png", "fig_2_32_2_33_friction.png"]
+        "fig_2_23_contour_forces.png", "fig_2_25_force.png", "fig_2_24_filtered_contour.png",
+        "fig_2_26_force_band.png", "fig_2_31_polygon.png", "fig_2_32_2_33_friction.png"]
+    # Without the report's numbers, the files are named by what they show.
+    assert [p.name for p in plots.plot_all_contour(log, tmp_path / "plain")] == [
+        "contour_forces.png", "force.png", "filtered_contour.png", "force_band.png"]
     a = np.linspace(0.0, 3.0, 300)
     crank = RunLog({"t": a, "x": 0.03 * np.cos(a), "y": 0.03 * np.sin(a),
                     "fx": -2 * np.sin(a), "fy": 2 * np.cos(a)}, {"force_setpoint": 2.0})

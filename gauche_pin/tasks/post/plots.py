@@ -13,7 +13,7 @@ the report draws them (§2.8: "la force s'exerçant sur lui").
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -47,11 +47,13 @@ MM = 1e3  # [mm/m]
 
 
 def plot_contour_with_forces(log: RunLog, folder: str | Path, *, spacing: float = 1e-3,
-                             scale: float | None = None,
-                             name: str = "fig_2_16_contour_forces.png") -> Path:
-    """Fig. 2.16: the traced contour ``(u, v)`` with a tick along the force
-    on the tool every ``spacing`` [m] of arc length, ``scale`` [m/N] long
-    per newton (default: the set-point force draws 4 % of the contour's size)."""
+                             scale: float | None = None, number: str | None = None,
+                             name: str | None = None) -> Path:
+    """The traced contour ``(u, v)`` with a tick along the force on the tool
+    every ``spacing`` [m] of arc length, ``scale`` [m/N] long per newton
+    (default: the set-point force draws 4 % of the contour's size): the
+    report's Figs 2.16, 2.19, 2.23, 2.27, as ``number`` says (see
+    :func:`plot_all_contour`)."""
     P = log.stack("u", "v")
     F = -log.stack("fu", "fv")
     idx = _regular(P, spacing)
@@ -59,15 +61,15 @@ def plot_contour_with_forces(log: RunLog, folder: str | Path, *, spacing: float 
     fig, (ax,) = _figure(1)
     ax.plot(*(P * MM).T, color="0.2", lw=0.8, label="traced contour")
     ax.add_collection(_ticks(P[idx], F[idx], scale, color="tab:red", lw=0.8))
-    _contour_axes(ax, f"Fig. 2.16 — contour and force directions{_about(log)}")
+    _contour_axes(ax, f"{_fig(number)}contour and force directions{_about(log)}")
     ax.legend(loc="best", fontsize=8)
-    return _save(fig, folder, name)
+    return _save(fig, folder, name or _name(number, "contour_forces"))
 
 
 def plot_force(log: RunLog, folder: str | Path, *, band: tuple[float, float] = REPORT_BANDS[0],
-               name: str = "fig_2_17_force.png") -> Path:
-    """Fig. 2.17: the force magnitude [N] against time [s], with the
-    set-point and the band [N] shaded."""
+               number: str | None = None, name: str | None = None) -> Path:
+    """The force magnitude [N] against time [s], with the set-point and the
+    band [N] shaded: the report's Figs 2.17, 2.20, 2.25, 2.28."""
     fig, (ax,) = _figure(1, size=(7.0, 3.5))
     ax.axhspan(*band, color="tab:green", alpha=0.15, label=f"{band[0]:g}-{band[1]:g} N")
     ax.plot(log["t"], log["force"], color="0.2", lw=0.7, label="|F|")
@@ -75,31 +77,32 @@ def plot_force(log: RunLog, folder: str | Path, *, band: tuple[float, float] = R
         ax.axhline(float(log.metadata["force_setpoint"]), color="tab:red", ls="--",
                    label="set-point")
     ax.set(xlabel="time [s]", ylabel="force [N]",
-           title=f"Fig. 2.17 — resulting force{_about(log)}")
+           title=f"{_fig(number)}resulting force{_about(log)}")
     ax.legend(loc="upper right", fontsize=8)
-    return _save(fig, folder, name)
+    return _save(fig, folder, name or _name(number, "force"))
 
 
 def plot_filtered_contour(log: RunLog, folder: str | Path, *, window: float = 1e-3,
-                          name: str = "fig_2_18_filtered_contour.png") -> Path:
-    """Fig. 2.18: the contact points and the contour filtered over ``window``
-    [m] of arc length (:func:`~gauche_pin.tasks.post.stats.filtered_contour`)."""
+                          number: str | None = None, name: str | None = None) -> Path:
+    """The contact points and the contour filtered over ``window`` [m] of
+    arc length (:func:`~gauche_pin.tasks.post.stats.filtered_contour`): the
+    report's Figs 2.18, 2.21, 2.24, 2.29."""
     raw = log.stack("u", "v")[contact_mask(log)]
     smooth = filtered_contour(log, window)
     fig, (ax,) = _figure(1)
     ax.plot(*(raw * MM).T, ".", color="0.7", ms=1.5, label="contact points")
     ax.plot(*(smooth * MM).T, color="tab:blue", lw=1.0,
             label=f"filtered over {window * MM:g} mm")
-    _contour_axes(ax, f"Fig. 2.18 — filtered contour{_about(log)}")
+    _contour_axes(ax, f"{_fig(number)}filtered contour{_about(log)}")
     ax.legend(loc="best", fontsize=8)
-    return _save(fig, folder, name)
+    return _save(fig, folder, name or _name(number, "filtered_contour"))
 
 
 def plot_force_band(log: RunLog, folder: str | Path, *,
-                    band: tuple[float, float] = REPORT_BANDS[0],
-                    name: str = "fig_2_22_force_band.png") -> Path:
-    """Fig. 2.22: the contour with the parts followed at a force within
-    ``band`` [N] highlighted (each sample owns the half segments at its
+                    band: tuple[float, float] = REPORT_BANDS[0], number: str | None = None,
+                    name: str | None = None) -> Path:
+    """The contour with the parts followed at a force within ``band`` [N]
+    highlighted (the report's Figs 2.22, 2.26, 2.30) (each sample owns the half segments at its
     sides); the share in the title is :func:`~gauche_pin.tasks.post.stats.contour_stats`'s,
     measured through the trace's jitter."""
     P = log.stack("u", "v")
@@ -116,10 +119,10 @@ def plot_force_band(log: RunLog, folder: str | Path, *,
     ax.plot(*(P * MM).T, color="0.75", lw=0.8, label="outside the band")
     ax.plot(*(path * MM).T, color="tab:green", lw=2.0,
             label=f"{band[0]:g} N ≤ |F| ≤ {band[1]:g} N")
-    _contour_axes(ax, f"Fig. 2.22 — force within {band[0]:g}-{band[1]:g} N on "
+    _contour_axes(ax, f"{_fig(number)}force within {band[0]:g}-{band[1]:g} N on "
                       f"{share:.1f} % of the length{_about(log)}")
     ax.legend(loc="best", fontsize=8)
-    return _save(fig, folder, name)
+    return _save(fig, folder, name or _name(number, "force_band"))
 
 
 def plot_polygon(points: Any, polygon: Polygon, folder: str | Path, *,
@@ -197,16 +200,27 @@ def plot_crank(log: RunLog, folder: str | Path, circle: Circle | None = None, *,
 
 def plot_all_contour(log: RunLog, folder: str | Path, *, polygon: Polygon | None = None,
                      friction: Sequence[EdgeFriction] | None = None,
-                     window: float = 1e-3) -> list[Path]:
-    """The contour set: Figs 2.16, 2.17, 2.18 and 2.22, then 2.31 when a
-    polygon is given and 2.32-2.33 when its friction estimates are too.
+                     window: float = 1e-3, numbers: Mapping[str, str] | None = None
+                     ) -> list[Path]:
+    """The contour set: the contour with its force directions, the force,
+    the filtered contour and the force band, then Fig. 2.31 when a polygon is
+    given and 2.32-2.33 when its friction estimates are too.
+
+    Args:
+        numbers: the report's figure number of each (keys ``"contour"``,
+            ``"force"``, ``"filtered"``, ``"band"``, e.g. the wood's 2.23,
+            2.25, 2.24, 2.26), which name the files ``fig_2_23_...png``;
+            without, the files are named by what they show.
 
     Returns:
         the written files, in that order.
     """
     contour_stats(log)  # validates the log (rows, columns, metadata) before drawing
-    out = [plot_contour_with_forces(log, folder), plot_force(log, folder),
-           plot_filtered_contour(log, folder, window=window), plot_force_band(log, folder)]
+    n = dict(numbers or {})
+    out = [plot_contour_with_forces(log, folder, number=n.get("contour")),
+           plot_force(log, folder, number=n.get("force")),
+           plot_filtered_contour(log, folder, window=window, number=n.get("filtered")),
+           plot_force_band(log, folder, number=n.get("band"))]
     if polygon is not None:
         out.append(plot_polygon(log.stack("u", "v")[contact_mask(log)], polygon, folder))
         if friction is not None:
@@ -215,6 +229,16 @@ def plot_all_contour(log: RunLog, folder: str | Path, *, polygon: Polygon | None
 
 
 # ------------------------------------------------------------------ helpers
+def _fig(number: str | None) -> str:
+    """A title's prefix: ``"Fig. 2.23 — "``, or nothing."""
+    return f"Fig. {number} — " if number else ""
+
+
+def _name(number: str | None, what: str) -> str:
+    """A figure's file name: ``fig_2_23_<what>.png``, or ``<what>.png``."""
+    return f"fig_{number.replace('.', '_')}_{what}.png" if number else f"{what}.png"
+
+
 def _figure(ncols: int, size: tuple[float, float] = (6.0, 5.5)) -> tuple[Any, Any]:
     from matplotlib.figure import Figure
 

@@ -290,7 +290,11 @@ def test_gauche_pin_run_writes_the_outputs_and_prints_the_summary(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "contour length with the force in 2.5-7.5 N" in proc.stdout
     assert "real time" in proc.stdout and "ideal link" in proc.stdout
-    assert (tmp_path / "fig_2_16_contour_forces.png").is_file()
+    # The wood's figures are the report's 2.23-2.26 (on the ideal preset, drawn as those of
+    # the report's bus-to-bus run).
+    assert sorted(p.name for p in tmp_path.glob("fig_*.png")) == [
+        "fig_2_23_contour_forces.png", "fig_2_24_filtered_contour.png", "fig_2_25_force.png",
+        "fig_2_26_force_band.png"]
     bad = subprocess.run([sys.executable, "-m", "gauche_pin.cli", "run",
                           str(tmp_path / "none.toml")], capture_output=True, text=True)
     assert bad.returncode == 2 and "MissingFileError" in bad.stderr

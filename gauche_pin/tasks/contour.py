@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -34,8 +35,10 @@ from ..simulation.scene import ObjectScene, check_object
 from .base import TaskParams
 from .following import FollowingTask, tool_on_object
 from .hooks.linefit import LineFit
+from .log import RunLog
 
-__all__ = ["REPORT_FIGURES", "ContourParams", "ContourTask"]
+__all__ = ["REPORT_FIGURES", "REPORT_FIGURE_NUMBERS", "ContourParams", "ContourTask",
+           "report_figure_numbers"]
 
 REPORT_FIGURES: dict[str, dict[str, float]] = {
     "contactor_coil": {"band_2.5_7.5": 49.4, "band_4.5_5.5": 12.1, "mean_all": 5.64,
@@ -47,6 +50,36 @@ REPORT_FIGURES: dict[str, dict[str, float]] = {
 """The report's statistics (§2.5.1): the coil on the bus-to-bus link (the
 serial link gave 5.54 N, 7.74 N and a 72 % excess at F_d = 4.5 N), the wood
 on the bus-to-bus link, the spanner on the serial link."""
+
+
+REPORT_FIGURE_NUMBERS: dict[str, dict[str, dict[str, str]]] = {
+    "contactor_coil": {
+        "serial_link": {"contour": "2.16", "force": "2.17", "filtered": "2.18", "band": "2.22"},
+        "shared_memory": {"contour": "2.19", "force": "2.20", "filtered": "2.21",
+                          "band": "2.22"},
+    },
+    "wooden_block": {
+        "shared_memory": {"contour": "2.23", "filtered": "2.24", "force": "2.25", "band": "2.26"},
+    },
+    "flat_spanner": {
+        "serial_link": {"contour": "2.27", "force": "2.28", "filtered": "2.29", "band": "2.30"},
+    },
+}
+"""The report's figures of each contour run (§2.5.1), by object and link:
+the coil on both links (Figs 2.16-2.18 serial, 2.19-2.21 bus-to-bus, 2.22
+its force band), the wood on the bus-to-bus link (2.23-2.26), the spanner
+on the serial link (2.27-2.30). A run on another link is drawn as the
+object's figures of the report's link, its title naming its own."""
+
+
+def report_figure_numbers(object_: str, link: str) -> dict[str, str]:
+    """The report's figure numbers of a contour run of ``object_`` on the
+    ``link`` preset (the object's on the report's link when the report has
+    none for that one; none for an unknown object)."""
+    by_link = REPORT_FIGURE_NUMBERS.get(object_, {})
+    if link in by_link:
+        return dict(by_link[link])
+    return dict(next(iter(by_link.values()))) if by_link else {}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -135,6 +168,18 @@ class ContourTask(FollowingTask):
         p = self.params
         return {"object": p.object, "tool_position": self.tool_position(robot).tolist(),
                 "r_tool": p.r_tool, "tool_height": p.tool_height}
+
+    def figures(self, log: RunLog, folder: Path) -> list[Path]:
+        """The report's figures of the run (§2.5.1), named after their
+        numbers in the report for this object and link."""
+        from .post.plots import plot_all_contour
+
+        robot = log.metadata.get("robot")
+        robot = robot if isinstance(robot, dict) else {}
+        server = robot.get("server")
+        link = robot.get("preset") or (server.get("preset") if isinstance(server, dict) else "")
+        numbers = report_figure_numbers(self.params.object, str(link or "").split("+")[0])
+        return list(plot_all_contour(log, folder, numbers=numbers))
 
     def report_figures(self) -> dict[str, float]:
         return REPORT_FIGURES.get(self.params.object, {})

@@ -19,6 +19,7 @@ from __future__ import annotations
 from typing import Any, Protocol
 
 __all__ = [
+    "AssemblyModeError",
     "ConfigurationError",
     "ConvergenceError",
     "ForwardKinematicsError",
@@ -341,6 +342,32 @@ class UnsafeMoveError(GauchePinError, RuntimeError):
 
     def __init__(self, message: str, reason: str, value: Any = None, limit: Any = None) -> None:
         GauchePinError.__init__(self, message, reason=reason, value=value, limit=limit)
+
+
+class AssemblyModeError(GauchePinError, ValueError):
+    """A pose is outside the platform's working assembly mode (legs pointing
+    up, platform upright, universal joints within ±90°: see
+    :mod:`gauche_pin.kinematics.assembly`).
+
+    Attributes:
+        what: which pose (``"the guess"``, ...).
+        mode: the condition it breaks (``"below_base"``, ``"upside_down"``,
+            ``"joint_limit"``).
+        legs: the legs (1-based) that break it; empty for ``"upside_down"``.
+        description: the violation in words.
+    """
+
+    what: str
+    mode: str
+    legs: tuple[int, ...]
+    description: str
+
+    def __init__(self, what: str, mode: str, description: str, legs: tuple[int, ...] = (),
+                 hint: str = "") -> None:
+        tail = f"; {hint}" if hint else ""
+        GauchePinError.__init__(
+            self, f"{what} is outside the working assembly mode: {description}{tail}",
+            what=what, mode=mode, legs=tuple(legs), description=description)
 
 
 # -- numerical failures ----------------------------------------------------------------

@@ -102,7 +102,8 @@ class Geometry:
     _Bh: np.ndarray = dataclasses.field(init=False, repr=False, compare=False)
     _AxH: np.ndarray = dataclasses.field(init=False, repr=False, compare=False)
     _fk_scale: float = dataclasses.field(init=False, repr=False, compare=False)
-    _base_height: float = dataclasses.field(init=False, repr=False, compare=False)
+    _leg_axes: np.ndarray = dataclasses.field(init=False, repr=False, compare=False)
+    _leg_axes_sin: float = dataclasses.field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -124,7 +125,16 @@ class Geometry:
         # the platform size plus the longest stroke.
         set_(self, "_fk_scale", float(np.abs(self.base_points).max()
                                       + np.abs(self.platform_points).max() + self.stroke[1]))
-        set_(self, "_base_height", float(self.base_points[:, 2].mean()))
+        # The universal joints' zero directions: the legs' unit vectors u_i at
+        # the nominal pose (3, 6), and the sine of the largest angle of one
+        # from the vertical (inf if one points down), for the working assembly
+        # mode (gauche_pin.kinematics.assembly, which defines it).
+        H0 = self._nominal_pose
+        d0 = H0[:3, :3] @ self._Bt + (H0[:3, 3:] - self._At)
+        axes = np.ascontiguousarray(d0 / np.linalg.norm(d0, axis=0))
+        set_(self, "_leg_axes", axes)
+        set_(self, "_leg_axes_sin", float(np.sqrt(1.0 - axes[2].min() ** 2))
+             if axes[2].min() > 0.0 else float("inf"))
         # Homogeneous platform points (4, 6) and the linear map (18, 12) from
         # the top 3×4 of a pose's homogeneous matrix H to A_i × (H·b_i), the
         # moments about the base origin used by the fast FK (internal).
@@ -134,7 +144,7 @@ class Geometry:
         eps[0, 2, 1] = eps[2, 1, 0] = eps[1, 0, 2] = -1.0
         set_(self, "_AxH", np.ascontiguousarray(
             np.einsum("kjm,ij,ni->kimn", eps, self.base_points, self._Bh).reshape(18, 12)))
-        for name in ("_nominal_pose", "_At", "_Bt", "_Bh", "_AxH"):
+        for name in ("_nominal_pose", "_At", "_Bt", "_Bh", "_AxH", "_leg_axes"):
             getattr(self, name).setflags(write=False)
 
     # -- validation -------------------------------------------------------

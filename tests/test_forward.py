@@ -307,3 +307,78 @@ def test_text_for_leg_lengths_is_a_type_error_that_says_what_it_got(geometry: gp
     assert "must be numbers" in str(info.value) and "'a'" in str(info.value)
     with pytest.raises(gp.InputShapeError, match=r"\(6,\)"):
         gp.forward_kinematics(geometry, ["a"] * 5)  # a wrong shape stays a shape error
+
+
+# -- the working assembly mode (§3.2; gauche_pin.kinematics.assembly) ---------------
+
+
+def _mirror(pose: pin.SE3, depth: float = 0.0357) -> pin.SE3:
+    """The mirror pose through the base plane, with the same leg lengths (the
+    platform joints lie 3.57 cm below C; see tests/test_assembly.py)."""
+    M = np.diag([1.0, 1.0, -1.0])
+    return pin.SE3(M @ pose.rotation @ M, M @ (pose.translation - 2 * depth * pose.rotation[:, 2]))
+
+
+def test_a_guess_below_the_base_is_refused_not_answered_with_the_mirror_pose(
+        geometry: gp.Geometry) -> None:
+    for pose in random_poses(10, 41, geometry):
+        rho = gp.inverse_kinematics(geometry, pose)
+        below = _mirror(pose)
+        np.testing.assert_allclose(gp.inverse_kinematics(geometry, below), rho, rtol=1e-14)
+        for guess in (below, below.homogeneous, gp.pose_to_coordinates(below)):
+            with pytest.raises(gp.errors.AssemblyModeError) as info:
+                gp.forward_kinematics(geometry, rho, guess)
+            err = info.value
+            assert isinstance(err, ValueError)
+            assert (err.what, err.mode, err.legs) == ("forward kinematics: the guess",
+                                                     "below_base", (1, 2, 3, 4, 5, 6))
+            assert "assembly='any'" in str(err)
+
+
+def test_any_mode_names_the_mode_it_returns(geometry: gp.Geometry) -> None:
+    pose = random_poses(1, 42, geometry)[0]
+    rho = gp.inverse_kinematics(geometry, pose)
+    below = _mirror(pose)
+    guess = pin.SE3(below.rotation, below.translation + 0.005)  # near the mirror pose
+    res = gp.forward_kinematics(geometry, rho, guess, assembly="any")
+    assert res.converged and res.assembly == "below_base"
+    dp, dr = pose_error(res.pose, below)
+    assert dp < 1e-9 and dr < 1e-9
+    above = gp.forward_kinematics(geometry, rho, assembly="any")
+    assert above.assembly == "working" and pose_error(above.pose, pose)[0] < 1e-9
+    default = gp.forward_kinematics(geometry, rho)
+    assert default.assembly == "working"
+    with pytest.raises(gp.ConfigurationError, match="'working' or 'any'"):
+        gp.forward_kinematics(geometry, rho, assembly="mirror")
+
+
+def test_a_solution_beyond_the_universal_joints_is_not_returned(geometry: gp.Geometry) -> None:
+    """Newton from the nominal pose converges, above the base, to a pose
+    whose legs 1 and 2 lean beyond their joints' ±90° (C at (45, 0, 5) cm):
+    every level then fails with the reason "assembly_mode", and the pose is
+    returned only when any mode is asked for."""
+    pose = pin.SE3(np.eye(3), np.array([0.45, 0.0, 0.05]))
+    rho = gp.inverse_kinematics(geometry, pose)
+    with pytest.raises(gp.ForwardKinematicsError) as info:
+        gp.forward_kinematics(geometry, rho)
+    err = info.value
+    assert type(err) is gp.ForwardKinematicsError and err.reason == "assembly_mode"
+    res = err.result
+    assert res is not None and not res.converged and res.assembly == "joint_limit"
+    assert [(a.method, a.reason) for a in res.attempts] == [
+        ("kinematic_matrix", "assembly_mode"), ("least_squares", "assembly_mode")]
+    assert res.residual < 1e-11 and pose_error(res.pose, pose)[0] < 1e-9
+    found = gp.forward_kinematics(geometry, rho, assembly="any")
+    assert found.assembly == "joint_limit" and pose_error(found.pose, pose)[0] < 1e-9
+
+
+def test_the_control_cycle_fast_path_stays_in_the_working_mode(geometry: gp.Geometry) -> None:
+    from gauche_pin.kinematics.forward import warm_pose
+
+    # From the nominal pose, Newton reaches the pose beyond the joints (above).
+    rho = gp.inverse_kinematics(geometry, pin.SE3(np.eye(3), np.array([0.45, 0.0, 0.05])))
+    assert warm_pose(geometry, rho, geometry.nominal_pose, 1e-11) is None
+    good = random_poses(1, 43, geometry)[0]
+    rho = gp.inverse_kinematics(geometry, good)
+    found = warm_pose(geometry, rho, geometry.nominal_pose, 1e-11)
+    assert found is not None and pose_error(found, good)[0] < 1e-9

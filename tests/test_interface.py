@@ -384,6 +384,7 @@ SAMPLES: dict[str, tuple[Any, ...]] = {
     "ProtocolError": ("truncated", "12 of 20 bytes"),
     "SubspaceError": (3, 2, 1e-9),
     "OutputPathError": ("runs/wood", "already holds 7 entries"),
+    "AssemblyModeError": ("the guess", "below_base", "legs 1-6 point down", (1, 2, 3, 4, 5, 6)),
 }
 
 

@@ -1,5 +1,13 @@
-"""Inverse and forward kinematics and Jacobians of a six-leg platform (RR-1003 §3)."""
+"""Inverse and forward kinematics and Jacobians of a six-leg platform (RR-1003 §3),
+and the working assembly mode they keep to (:mod:`.assembly`)."""
 
+from .assembly import (
+    ASSEMBLY_MODES,
+    UNIVERSAL_JOINT_LIMIT,
+    AssemblyMode,
+    assembly_mode,
+    in_working_mode_batch,
+)
 from .forward import (
     AUTO_STRATEGY,
     DEFAULT_TOLERANCE,
@@ -28,15 +36,20 @@ from .jacobian import (
 )
 
 __all__ = [
+    "ASSEMBLY_MODES",
     "AUTO_STRATEGY",
     "DEFAULT_TOLERANCE",
     "METHODS",
     "REPORT_STRATEGY",
+    "UNIVERSAL_JOINT_LIMIT",
+    "AssemblyMode",
     "FKAttempt",
     "FKResult",
     "LegState",
     "StrokeLimitFKError",
+    "assembly_mode",
     "forward_kinematics",
+    "in_working_mode_batch",
     "inverse_jacobian",
     "inverse_jacobian_batch",
     "inverse_jacobian_euler",

@@ -44,6 +44,16 @@ Every solve stops when max_i |ρ_est,i − ρ_i| ≤ ``tol`` (the report used
 0.01 cm; the default here is 1e-11 m). A pose is only ever returned when its
 leg lengths match; otherwise :class:`~gauche_pin.errors.ForwardKinematicsError`
 is raised, carrying the last iterate.
+
+The lengths also fit other assembly modes (§3.2), the mirror pose below the
+base among them. By default (``assembly="working"``) forward kinematics
+stays in the working assembly mode (:mod:`~gauche_pin.kinematics.assembly`:
+legs up, platform upright, universal joints within ±90°): it refuses a guess
+outside it (:class:`~gauche_pin.errors.AssemblyModeError`, before any
+iteration) and never returns a pose outside it (a level that converges there
+fails with the reason ``"assembly_mode"``, and the next level is tried).
+With ``assembly="any"`` it returns whichever mode it converges to, and
+:attr:`FKResult.assembly` names it.
 """
 
 from __future__ import annotations
@@ -60,6 +70,7 @@ from scipy.linalg import lapack
 
 from .._checks import as_array, split_pose
 from ..errors import (
+    AssemblyModeError,
     ConfigurationError,
     ForwardKinematicsError,
     GauchePinError,
@@ -69,6 +80,7 @@ from ..errors import (
 from ..geometry import Geometry
 from ..poses import euler_rate_matrix, euler_to_rotation, euler_unchecked
 from ._kernels import jinv_from, leg_vectors, split_pose_fast
+from .assembly import WORKING, mode_of, working_fast
 
 __all__ = [
     "AUTO_STRATEGY",
@@ -134,8 +146,9 @@ class FKAttempt:
         residual: max_i |ρ_est,i − ρ_i| at its last iterate [m].
         reason: ``"converged"``, ``"diverged"``, ``"max_iterations"``,
             ``"singular"``, ``"local_minimum"`` (least squares stopped at a
-            non-zero minimum of H) or ``"assembly_mode"`` (the solve crossed to
-            the mirror assembly below the base).
+            non-zero minimum of H) or ``"assembly_mode"`` (the solve converged
+            to a pose outside the working assembly mode, the mirror pose below
+            the base for example; see :mod:`~gauche_pin.kinematics.assembly`).
     """
 
     method: str
@@ -161,6 +174,12 @@ class FKResult:
         jacobian: ``"full"`` or ``"constant"``.
         reason: why the iteration stopped (see :class:`FKAttempt`).
         attempts: every level tried, in order (one entry unless ``"auto"``).
+        assembly: the assembly mode of ``pose``
+            (:data:`~gauche_pin.kinematics.assembly.ASSEMBLY_MODES`):
+            ``"working"``, always, for a converged result of
+            ``assembly="working"`` (the default); with ``assembly="any"`` it
+            may be ``"below_base"`` (the mirror pose), ``"upside_down"`` or
+            ``"joint_limit"``.
     """
 
     pose: pin.SE3
@@ -171,6 +190,7 @@ class FKResult:
     jacobian: str = "full"
     reason: str = "converged"
     attempts: tuple[FKAttempt, ...] = ()
+    assembly: str = WORKING
 
     @property
     def total_iterations(self) -> int:
@@ -191,9 +211,18 @@ class _Run:
     residual: float
     reason: str
     T: pin.SE3 | None = None
+    working: bool | None = None  # the pose in the working mode, when known
+    start_working: bool | None = None  # the same of the starting pose
 
     def pose(self) -> pin.SE3:
         return self.T if self.T is not None else pin.SE3(self.R, self.p)
+
+    def mode(self, geometry: Geometry) -> str:
+        """The assembly mode of the pose reached."""
+        if self.working:
+            return WORKING
+        return mode_of(geometry, leg_vectors(geometry._At, geometry._Bt, self.p, self.R)[1],
+                       float(self.R[2, 2])).name
 
 
 class _Watch:
@@ -282,7 +311,8 @@ def _iterate_kinematic(geometry: Geometry, rho: np.ndarray, p: np.ndarray, R: np
 
 
 def _newton_spatial(geometry: Geometry, rho: np.ndarray, T: pin.SE3, *, tol: float,
-                    max_iterations: int, jinv_out: np.ndarray | None = None) -> _Run:
+                    max_iterations: int, jinv_out: np.ndarray | None = None,
+                    check_start: bool = False) -> _Run:
     """Method 4 with the full Jacobian: the hot path of the control cycle.
 
     Newton's method on the squared lengths g_i = ρ_est,i² − ρ_i², whose
@@ -297,14 +327,20 @@ def _newton_spatial(geometry: Geometry, rho: np.ndarray, T: pin.SE3, *, tol: flo
 
     On convergence, ``jinv_out`` (6, 6), when given, receives the inverse
     Jacobian at the solution, from the leg vectors already at hand (as
-    :func:`~gauche_pin.kinematics._kernels.jinv_at` computes it).
+    :func:`~gauche_pin.kinematics._kernels.jinv_at` computes it), and
+    ``working`` of the result says whether the solution is in the working
+    assembly mode; with ``check_start``, ``start_working`` says the same of
+    ``T`` (both from the leg vectors at hand, by the quick test of
+    :func:`~gauche_pin.kinematics.assembly.working_fast`).
     """
     Bh, At, AxH = geometry._Bh, geometry._At, geometry._AxH
     add_reduce, max_reduce, absolute, matmul = np.add.reduce, np.maximum.reduce, np.abs, np.matmul
     dgesv, exp6, motion = lapack.dgesv, pin.exp6, pin.Motion
     t2 = rho * rho
-    rho_min = min(rho.tolist())
+    lengths = rho.tolist()
+    rho_min, rho_max = min(lengths), max(lengths)
     gtol = tol * rho_min
+    start_working = None
     limit = float("inf")
     best = float("inf")
     since_best = 0
@@ -324,30 +360,40 @@ def _newton_spatial(geometry: Geometry, rho: np.ndarray, T: pin.SE3, *, tol: flo
             # Converged: every g_i + ρ_i² = ρ_est,i² is positive, no NaN guard needed.
             rho_est = np.sqrt(g + t2)
             true_res = float(max_reduce(absolute(rho_est - rho)))
+            # Each ρ_est,i ≤ ρ_i + tol: the bound of the quick mode test.
+            working = working_fast(geometry, d, float(H34[2, 2]), rho_max + tol)
+            if k == 0 and check_start:
+                start_working = working
             if jinv_out is not None:
                 # Rows (n_i, (A_i − C) × n_i): A_i × d_i is linear in H, minus p × d_i.
                 matmul(AxH, H34.ravel(), out=moments)
                 Jt[3:] -= pin.skew(H34[:, 3]) @ d
                 np.divide(Jt, rho_est, out=jinv_out.T)
-            return _Run(T.translation, T.rotation, k, true_res, "converged", T)
+            return _Run(T.translation, T.rotation, k, true_res, "converged", T, working,
+                        start_working)
         if k == 0:
             limit = _DIVERGENCE_FACTOR * res + geometry._fk_scale * rho_min
+            if check_start:  # ρ_est,i² = g_i + ρ_i² ≤ res + ρ_max²
+                start_working = working_fast(geometry, d, float(H34[2, 2]),
+                                             math.sqrt(res + rho_max * rho_max))
         if res < best:
             best, since_best = res, 0
         else:
             since_best += 1
         if not res < limit or since_best > _STALL_ITERATIONS:  # NaN fails "<" too
-            return _Run(T.translation, T.rotation, k, _true_residual(g, t2, rho), "diverged", T)
+            return _Run(T.translation, T.rotation, k, _true_residual(g, t2, rho), "diverged", T,
+                        start_working=start_working)
         if k == max_iterations:
             break
         matmul(AxH, H34.ravel(), out=moments)
         _, _, step, info = dgesv(Jt.T, g)  # Jt.T is Fortran-ordered: no copy
         if info != 0:
-            return _Run(T.translation, T.rotation, k, _true_residual(g, t2, rho), "singular", T)
+            return _Run(T.translation, T.rotation, k, _true_residual(g, t2, rho), "singular", T,
+                        start_working=start_working)
         step *= -0.5
         T = exp6(motion(step)) * T
     return _Run(T.translation, T.rotation, max_iterations, _true_residual(g, t2, rho),
-                "max_iterations", T)
+                "max_iterations", T, start_working=start_working)
 
 
 def warm_pose(geometry: Geometry, rho: np.ndarray, guess: pin.SE3, tol: float,
@@ -357,17 +403,14 @@ def warm_pose(geometry: Geometry, rho: np.ndarray, guess: pin.SE3, tol: float,
 
     ``rho`` must be a finite float64 (6,) array within the stroke and
     ``guess`` a valid SE3. Returns the pose, or None when this fast path does
-    not converge in the guess's assembly mode (then call
+    not converge in the working assembly mode (then call
     :func:`forward_kinematics`, which tries its whole strategy and explains
     a failure). On success ``jinv_out`` (6, 6), if given, holds the inverse
     Jacobian at the pose.
     """
     run = _newton_spatial(geometry, rho, guess, tol=tol, max_iterations=_MAX_ITERATIONS["full"],
                           jinv_out=jinv_out)
-    if run.reason != "converged" or run.T is None:
-        return None
-    base = geometry._base_height
-    if (run.T.homogeneous[2, 3] > base) != (guess.homogeneous[2, 3] > base):
+    if run.reason != "converged" or run.T is None or not run.working:
         return None
     return run.T
 
@@ -595,6 +638,7 @@ def forward_kinematics(
     strategy: Sequence[str | tuple[str, str]] | None = None,
     tol: float = DEFAULT_TOLERANCE,
     max_iterations: int | None = None,
+    assembly: str = WORKING,
 ) -> FKResult:
     """Pose of the platform from its six leg lengths.
 
@@ -615,19 +659,36 @@ def forward_kinematics(
         tol: stopping threshold on max_i |ρ_est,i − ρ_i| [m].
         max_iterations: per level; default 50 (full), 200 (constant), and
             10× as many function evaluations for least squares.
+        assembly: ``"working"`` (default): only poses in the working
+            assembly mode (:mod:`~gauche_pin.kinematics.assembly`), from a
+            guess in it; ``"any"``: any mode, named by
+            :attr:`FKResult.assembly` (the mirror pose below the base from a
+            guess below the base, for example).
 
     Returns:
         A converged :class:`FKResult`.
 
     Raises:
+        AssemblyModeError: ``assembly="working"`` and the guess is outside
+            the working assembly mode (below the base, upside down, or
+            beyond a universal joint's limits); nothing is tried.
         StrokeLimitFKError: a length is outside the stroke (nothing is tried).
         InfeasibleLegLengthsError: no level converged and the lengths provably
             have no pose (two legs that cannot close their quadrilateral).
-        ForwardKinematicsError: no level converged; ``.result`` holds the
-            last iterate and ``.result.attempts`` every level tried.
+        ForwardKinematicsError: no level converged (in the working mode:
+            reason ``"assembly_mode"`` when a level converged outside it);
+            ``.result`` holds the last iterate and ``.result.attempts`` every
+            level tried.
         NonFiniteError, InputShapeError, NotARotationError: bad arguments.
     """
     r, r_min, r_max = _lengths(rho)
+    if assembly == WORKING:
+        only_working = True
+    elif assembly == "any":
+        only_working = False
+    else:
+        raise ConfigurationError(f"assembly must be 'working' or 'any', got {assembly!r}",
+                                 key="assembly")
     try:
         tol_ = float(tol)
     except (TypeError, ValueError):
@@ -656,14 +717,13 @@ def forward_kinematics(
         # The control cycle's call: warm-started Newton, no set-up at all.
         split_pose_fast(guess)
         fast = _newton_spatial(geometry, r, guess, tol=tol_,
-                               max_iterations=_MAX_ITERATIONS["full"])
-        base = geometry._base_height
+                               max_iterations=_MAX_ITERATIONS["full"], check_start=only_working)
         if fast.reason == "converged" and fast.T is not None and \
-                (fast.T.translation[2] > base) == (guess.translation[2] > base):
+                ((fast.working and fast.start_working) or not only_working):
             attempt = FKAttempt("kinematic_matrix", "full", True, fast.iterations,
                                 fast.residual, "converged")
             return FKResult(fast.T, True, fast.iterations, fast.residual, "kinematic_matrix",
-                            "full", "converged", (attempt,))
+                            "full", "converged", (attempt,), fast.mode(geometry))
     if method == "auto":
         levels = _AUTO_LEVELS if strategy is None else _levels(strategy)
     elif strategy is not None:
@@ -671,8 +731,15 @@ def forward_kinematics(
     else:
         levels = [(_method_name(method), jacobian)]
     start = _start(geometry, guess)
-    base = geometry._base_height
-    above = float(start[0][2]) > base
+    if only_working and not (fast is not None and fast.start_working):
+        p0, R0 = start[0], start[1]
+        mode = mode_of(geometry, leg_vectors(geometry._At, geometry._Bt, p0, R0)[1],
+                       float(R0[2, 2]))
+        if not mode.working:
+            raise AssemblyModeError(
+                "forward kinematics: the guess", mode.name, mode.describe(), mode.legs,
+                "give a guess in the working mode (the default, the nominal pose, is), or "
+                "assembly='any' to accept any assembly mode")
     attempts: list[FKAttempt] = []
     run: _Run | None = None
     for k, (name, kind) in enumerate(levels):
@@ -680,8 +747,10 @@ def forward_kinematics(
             run = fast  # the first AUTO level already ran on the fast path
         else:
             run = _run_level(geometry, r, start, name, kind, reference, tol_, max_iterations)
-        if run.reason == "converged" and (float(run.p[2]) > base) != above:
-            run.reason = "assembly_mode"  # the solve crossed into the mirror assembly
+        if run.reason == "converged" and run.working is None:
+            run.working = run.mode(geometry) == WORKING
+        if only_working and run.reason == "converged" and not run.working:
+            run.reason = "assembly_mode"  # another assembly mode: not a solution here
         attempts.append(FKAttempt(name, kind, run.reason == "converged", run.iterations,
                                   run.residual, run.reason))
         if run.reason == "converged":
@@ -696,6 +765,7 @@ def forward_kinematics(
         jacobian=last.jacobian,
         reason=last.reason,
         attempts=tuple(attempts),
+        assembly=run.mode(geometry),  # type: ignore[union-attr]
     )
     if result.converged:
         return result

@@ -3,6 +3,12 @@
 For a pose (p, R) of the platform centre C, leg i runs from the base joint
 A_i to the platform joint B_i = p + R·b_i; its length is ρ_i = ‖A_i B_i‖ and
 its unit vector n_i = A_i B_i / ρ_i.
+
+Every pose has leg lengths, including those the platform cannot take (below
+the base, upside down, beyond the universal joints): :func:`leg_state` says
+whether a pose is in the working assembly mode
+(:mod:`~gauche_pin.kinematics.assembly`); the bare lengths of
+:func:`inverse_kinematics` (the control cycle's) do not.
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ from ._kernels import (
     rotations_check_batch,
     split_pose_fast,
 )
+from .assembly import AssemblyMode, mode_of
 
 __all__ = [
     "LegState",
@@ -40,6 +47,10 @@ def inverse_kinematics(geometry: Geometry, pose: Any) -> np.ndarray:
         geometry: the platform.
         pose: :class:`pinocchio.SE3` (or 4×4 homogeneous matrix) of the
             platform centre C in the base frame [m].
+
+    The lengths of any pose are returned, whether or not the platform can
+    take it: :func:`leg_state` (``.assembly``) and ``geometry.out_of_stroke``
+    tell.
 
     Raises:
         NonFiniteError, NotARotationError, InputShapeError: bad pose.
@@ -82,6 +93,10 @@ class LegState:
         base_points: A_i (6, 3) [m], base frame.
         platform_points: B_i (6, 3) [m], base frame.
         lever_arms: CB_i (6, 3) [m], from C to B_i in world axes.
+        assembly: the pose against the working assembly mode
+            (:class:`~gauche_pin.kinematics.assembly.AssemblyMode`;
+            ``assembly.working`` is False below the base, upside down or
+            beyond a universal joint's limits).
     """
 
     lengths: np.ndarray
@@ -90,10 +105,12 @@ class LegState:
     base_points: np.ndarray
     platform_points: np.ndarray
     lever_arms: np.ndarray
+    assembly: AssemblyMode
 
 
 def leg_state(geometry: Geometry, pose: Any) -> LegState:
-    """Leg lengths, unit vectors, leg angles and joint positions at ``pose``."""
+    """Leg lengths, unit vectors, leg angles, joint positions and the
+    assembly mode at ``pose``."""
     p, R = split_pose_fast(pose)
     CB, d, rho = leg_vectors(geometry._At, geometry._Bt, p, R)
     n = (d / rho).T
@@ -104,6 +121,7 @@ def leg_state(geometry: Geometry, pose: Any) -> LegState:
         base_points=geometry.base_points.copy(),
         platform_points=(CB + p[:, None]).T,
         lever_arms=CB.T,
+        assembly=mode_of(geometry, d, float(R[2, 2])),
     )
 
 

@@ -31,6 +31,7 @@ __all__ = [
     "InvalidPoseError",
     "LinkError",
     "LinkTimeoutError",
+    "MemoryLimitError",
     "MissingFileError",
     "MissingOptionalDependencyError",
     "NonFiniteError",
@@ -70,7 +71,10 @@ class PoseResult(Protocol):
 
 def _rebuild(cls: type[GauchePinError], message: str, data: dict[str, Any]) -> GauchePinError:
     """Unpickle an error without calling its own constructor."""
-    error = cls.__new__(cls)
+    try:
+        error = cls.__new__(cls)
+    except TypeError:  # MemoryError's __new__ refuses a subclass laid out on Exception
+        error = BaseException.__new__(cls)
     GauchePinError.__init__(error, message, **data)
     return error
 
@@ -368,6 +372,40 @@ class AssemblyModeError(GauchePinError, ValueError):
         GauchePinError.__init__(
             self, f"{what} is outside the working assembly mode: {description}{tail}",
             what=what, mode=mode, legs=tuple(legs), description=description)
+
+
+class MemoryLimitError(GauchePinError, MemoryError):
+    """A computation would need more memory than it may take; it is refused
+    before anything large is allocated.
+
+    Attributes:
+        what: the computation (``"an atlas of 5000 × 5000 poses"``).
+        estimate: its estimated memory [B].
+        limit: the memory it may take [B].
+        source: where the limit comes from (``"half the available memory"``).
+    """
+
+    what: str
+    estimate: float
+    limit: float
+    source: str
+
+    def __init__(self, what: str, estimate: float, limit: float, source: str = "",
+                 hint: str = "") -> None:
+        where = f" ({source})" if source else ""
+        tail = f"; {hint}" if hint else ""
+        GauchePinError.__init__(
+            self, f"{what} needs about {_bytes(estimate)} of memory, above the limit of "
+            f"{_bytes(limit)}{where}{tail}", what=what, estimate=float(estimate),
+            limit=float(limit), source=source)
+
+
+def _bytes(n: float) -> str:
+    """A size in bytes as text: 512 B, 3.1 MB, 24 GB (powers of 1000)."""
+    for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= scale:
+            return f"{n / scale:.3g} {unit}"
+    return f"{n:.0f} B"
 
 
 # -- numerical failures ----------------------------------------------------------------

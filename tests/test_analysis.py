@@ -4,6 +4,7 @@ against the report's tables, closed forms and finite differences."""
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import itertools
 from pathlib import Path
 
@@ -14,7 +15,7 @@ from conftest import random_coordinates, random_poses
 
 import gauche_pin as gp
 from gauche_pin import analysis as an
-from gauche_pin.analysis.atlas import round_values
+from gauche_pin.analysis.atlas import atlas_memory, memory_limit, round_values
 from gauche_pin.analysis.reproduction import _C_NOMINAL_42, _K_NOMINAL_42, _K_PSI50
 from gauche_pin.errors import ConfigurationError, InputShapeError, NonFiniteError
 
@@ -373,6 +374,84 @@ def test_reachable_marks_the_leg_strokes(geometry: gp.Geometry) -> None:
         rho = gp.inverse_kinematics(geometry, gp.pose_from_coordinates(c))
         lo, hi = geometry.stroke
         assert a.reachable[i, j] == bool(((rho >= lo) & (rho <= hi)).all())
+
+
+def test_reachable_excludes_the_mirror_poses_below_the_base(geometry: gp.Geometry) -> None:
+    """Sweeping z through the base plane: below it, the mirror poses have
+    their lengths within the strokes, but the platform cannot be there."""
+    a = an.atlas(geometry, "K_zz", "x,z", ((-0.08, 0.08), (-0.6, 0.6)), n=(5, 61))
+    lo, hi = geometry.stroke
+    in_stroke = np.empty(a.values.shape, dtype=bool)
+    for i, j in itertools.product(range(5), range(61)):
+        c = a.base.copy()
+        c[0], c[2] = a.grid[0][i], a.grid[1][j]
+        rho = gp.inverse_kinematics(geometry, gp.pose_from_coordinates(c))
+        in_stroke[i, j] = bool(((rho >= lo) & (rho <= hi)).all())
+    z = a.grid[1]
+    below = z < 0.0357  # the platform joints, 3.57 cm below C, under the base
+    assert in_stroke[:, below].sum() == 61  # z = -56 ... -32 cm, the mirrors of 38 ... 60 cm
+    assert not a.reachable[:, below].any()
+    np.testing.assert_array_equal(a.reachable[:, ~below], in_stroke[:, ~below])
+    assert a.reachable.sum() == 56  # z = 38 ... 60 cm
+
+
+@pytest.mark.parametrize(("name", "axes", "ranges"), [
+    ("F_z", "x,y", XY8),
+    ("condition", "psi,theta", ((-1.5, 1.5), (-0.5, 0.5))),
+    ("C_rz", "z,phi", ((0.2, 0.7), (-1.5, 1.5))),
+    ("manipulability", "theta,x", ((-0.6, 0.6), (-0.3, 0.3))),
+])
+def test_atlas_in_chunks_is_bit_identical_and_bounded(geometry: gp.Geometry,
+                                                      monkeypatch: pytest.MonkeyPatch,
+                                                      name: str, axes: str,
+                                                      ranges: tuple) -> None:
+    import tracemalloc
+
+    module = importlib.import_module("gauche_pin.analysis.atlas")  # an.atlas is the function
+    monkeypatch.setattr(module, "CHUNK", 10**9)
+    whole = an.atlas(geometry, name, axes, ranges, n=(41, 37))
+    for chunk in (7, 1000, 1516):  # 1517 = 41·37 - 1516: a last chunk of one pose
+        monkeypatch.setattr(module, "CHUNK", chunk)
+        part = an.atlas(geometry, name, axes, ranges, n=(41, 37))
+        assert part.values.tobytes() == whole.values.tobytes(), chunk
+        np.testing.assert_array_equal(part.reachable, whole.reachable)
+    monkeypatch.setattr(module, "CHUNK", 4096)
+    tracemalloc.start()
+    try:
+        big = an.atlas(geometry, name, axes, ranges, n=300)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    # 90 000 poses: 0.8 MB of values and one chunk's work, within the
+    # estimate; in one batch they took 120 MB.
+    assert peak < atlas_memory((300, 300)) < 12e6
+    assert big.values.shape == (300, 300)
+
+
+def test_an_atlas_too_large_is_refused_before_the_work(geometry: gp.Geometry,
+                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        with pytest.raises(gp.errors.MemoryLimitError) as info:
+            an.atlas(geometry, "F_z", "x,y", XY8, n=5000, max_memory=4e8)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    err = info.value
+    assert isinstance(err, MemoryError)
+    assert err.estimate == atlas_memory((5000, 5000)) == 5000 ** 2 * 25 + 4096 * 2048
+    assert str(err) == ("an atlas of 5000 × 5000 poses needs about 633 MB of memory, above the "
+                        "limit of 400 MB (max_memory); use fewer points")
+    assert peak < 1e6  # nothing allocated
+    # By default the limit is a share of the available memory.
+    module = importlib.import_module("gauche_pin.analysis.atlas")
+    monkeypatch.setattr(module, "memory_limit", lambda: (5e8, "half the available memory"))
+    with pytest.raises(gp.errors.MemoryLimitError, match=r"limit of 500 MB \(half the avail"):
+        an.atlas(geometry, "F_z", "x,y", XY8, n=5000)
+    limit, source = memory_limit()
+    assert 0 < limit < float("inf") and "available" in source
 
 
 def test_extremum_ties_go_to_the_first_point_of_an_x_ascending_scan(

@@ -385,6 +385,8 @@ SAMPLES: dict[str, tuple[Any, ...]] = {
     "SubspaceError": (3, 2, 1e-9),
     "OutputPathError": ("runs/wood", "already holds 7 entries"),
     "AssemblyModeError": ("the guess", "below_base", "legs 1-6 point down", (1, 2, 3, 4, 5, 6)),
+    "MemoryLimitError": ("an atlas of 5000 × 5000 poses", 1.2e10, 6e9, "half the available "
+                         "memory"),
 }
 
 

@@ -15,22 +15,35 @@ a view: :attr:`Atlas.report_values` and the plots.
 
 The atlas evaluates the geometry at every grid pose whether or not the legs
 can reach it (the report's own Fig. 5.4 sweeps ±30 cm, far beyond the
-strokes); :attr:`Atlas.reachable` marks the poses within the leg strokes.
+strokes); :attr:`Atlas.reachable` marks the poses the platform can take:
+every leg length within its stroke, in the working assembly mode
+(:mod:`gauche_pin.kinematics.assembly`: legs up, platform upright,
+universal joints within ±90°).
+
+The poses are computed :data:`CHUNK` at a time, so that the memory is that
+of the values and of one chunk's work (:func:`atlas_memory`), whatever the
+grid; an atlas that would need more than its limit (by default
+:data:`MEMORY_FRACTION` of the available memory, :func:`memory_limit`) is
+refused before anything is allocated. Every pose is computed alone, so the
+values do not depend on the chunking: they are bit for bit those of one
+batch of all the poses.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from .._checks import as_array, as_positive, split_pose
-from ..errors import ConfigurationError, InputShapeError, NonFiniteError
+from ..errors import ConfigurationError, InputShapeError, MemoryLimitError, NonFiniteError
 from ..geometry import Geometry
 from ..kinematics._kernels import jinv_batch_from, legs_batch
+from ..kinematics.assembly import working_mask
 from ..poses import euler_to_rotation, pose_to_coordinates
 from .quantities import (
     _inverse,
@@ -43,7 +56,9 @@ from .quantities import (
 )
 
 __all__ = [
+    "CHUNK",
     "COORDINATES",
+    "MEMORY_FRACTION",
     "PLOT_DIGITS",
     "PLOT_FLOOR",
     "QUANTITIES",
@@ -51,7 +66,9 @@ __all__ = [
     "Extremum",
     "Quantity",
     "atlas",
+    "atlas_memory",
     "grid_axis",
+    "memory_limit",
     "quantity",
     "round_values",
 ]
@@ -65,6 +82,21 @@ PLOT_DIGITS = 8
 PLOT_FLOOR = 1e-10
 """Below this fraction of an atlas's largest finite |value|, a value is
 rounding noise (about 1e-15 of it here) and is drawn as 0."""
+
+CHUNK = 4096
+"""Poses an atlas computes at a time."""
+
+MEMORY_FRACTION = 0.5
+"""Share of the available memory an atlas may take by default."""
+
+BYTES_PER_POSE = 2 * 1024
+"""Memory of one pose in a chunk's work [B]: its pose, leg vectors,
+inverse Jacobian and a reduction's temporaries (1.3 kB at most, measured
+over every quantity, and a margin)."""
+
+BYTES_PER_VALUE = 8 + 1 + 16
+"""Memory the result keeps per pose [B]: its value and reachable flag, and
+the temporaries of :meth:`Atlas.minimum` (the same size again)."""
 
 _ANGLE = frozenset(("psi", "theta", "phi"))
 _SYMBOL = {"x": "x", "y": "y", "z": "z", "psi": "ψ", "theta": "θ", "phi": "φ"}
@@ -222,7 +254,9 @@ class Atlas:
             [the quantity's SI unit]. Near a singular pose the loads along
             the singular direction fall to zero and the compliances grow
             without bound; NaN only where Jinv could not be inverted at all.
-        reachable: (n0, n1) bool, every leg length within its stroke.
+        reachable: (n0, n1) bool, every leg length within its stroke and the
+            pose in the working assembly mode
+            (:mod:`gauche_pin.kinematics.assembly`).
         base: (6,) the coordinates of the fixed four (x, y, z [m], ψ, θ, φ
             [rad]).
         geometry: the geometry's name.
@@ -391,27 +425,74 @@ def _grids(ranges: Any, n: Any, grid: Any) -> tuple[np.ndarray, np.ndarray]:
 
 
 def grid_poses(axes: Sequence[str], grid: tuple[np.ndarray, np.ndarray], base: np.ndarray,
-               rotation: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+               rotation: np.ndarray | None = None, start: int = 0, stop: int | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
     """The (N, 3) positions [m] and (N, 3, 3) rotations of an atlas's poses,
-    first axis outermost (N = n0·n1). Without a swept angle every pose has
-    ``rotation`` (default the base angles' rotation)."""
-    g0, g1 = np.meshgrid(grid[0], grid[1], indexing="ij")
-    coords = np.broadcast_to(base, g0.shape + (6,)).copy()
-    coords[..., COORDINATES.index(axes[0])] = g0
-    coords[..., COORDINATES.index(axes[1])] = g1
-    C = coords.reshape(-1, 6)
+    first axis outermost (N = n0·n1), or of its poses ``start`` to ``stop``
+    (flat indices) only. Without a swept angle every pose has ``rotation``
+    (default the base angles' rotation)."""
+    n1 = len(grid[1])
+    end = len(grid[0]) * n1 if stop is None else stop
+    flat = np.arange(start, end)
+    coords = np.broadcast_to(base, (len(flat), 6)).copy()
+    coords[:, COORDINATES.index(axes[0])] = grid[0][flat // n1]
+    coords[:, COORDINATES.index(axes[1])] = grid[1][flat % n1]
     if _ANGLE.isdisjoint(axes):
         R0 = euler_to_rotation(*base[3:]) if rotation is None else rotation
-        R = np.broadcast_to(R0, (len(C), 3, 3))
+        R = np.broadcast_to(R0, (len(coords), 3, 3))
     else:
-        R = euler_to_rotation(C[:, 3], C[:, 4], C[:, 5])
-    return np.ascontiguousarray(C[:, :3]), R
+        R = euler_to_rotation(coords[:, 3], coords[:, 4], coords[:, 5])
+    return np.ascontiguousarray(coords[:, :3]), R
+
+
+def atlas_memory(shape: tuple[int, int]) -> int:
+    """Estimated memory of an atlas of ``shape`` = (n0, n1) poses [B]: what
+    its result keeps, and one chunk's work (:data:`BYTES_PER_VALUE`,
+    :data:`BYTES_PER_POSE`, :data:`CHUNK`)."""
+    n = int(shape[0]) * int(shape[1])
+    return n * BYTES_PER_VALUE + min(n, CHUNK) * BYTES_PER_POSE
+
+
+def memory_limit(fraction: float = MEMORY_FRACTION) -> tuple[float, str]:
+    """(limit [B], where it comes from): ``fraction`` of the memory available
+    to this process, the smaller of the system's (``MemAvailable`` of
+    /proc/meminfo, else the free pages of ``os.sysconf``) and the room left
+    under a cgroup's limit (containers); (inf, "no limit known") when none
+    can be read."""
+    available, source = float("inf"), "no limit known"
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    available, source = float(line.split()[1]) * 1024.0, "available memory"
+                    break
+    except (OSError, ValueError, IndexError):
+        pass
+    if available == float("inf"):
+        try:
+            available = float(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+            source = "free memory"
+        except (AttributeError, OSError, ValueError):
+            pass
+    try:
+        with open("/sys/fs/cgroup/memory.max", encoding="ascii") as f:
+            cap = f.read().strip()
+        if cap != "max":
+            with open("/sys/fs/cgroup/memory.current", encoding="ascii") as f:
+                room = float(cap) - float(f.read().strip())
+            if room < available:
+                available, source = max(room, 0.0), "memory left under the cgroup's limit"
+    except (OSError, ValueError):
+        pass
+    share = "half" if fraction == 0.5 else f"{fraction:g} ×"
+    return fraction * available, f"{share} the {source}" if available != float("inf") else source
 
 
 def atlas(geometry: Geometry, name: str, axes: Any = ("x", "y"), ranges: Any = None, *,
           n: Any = 20, grid: Any = None, base: Any = None, k: float | None = None,
           leg_speed: float | None = None, leg_force: float | None = None,
-          count: float | None = None, length: float | None = None) -> Atlas:
+          count: float | None = None, length: float | None = None,
+          max_memory: float | None = None) -> Atlas:
     """Map the quantity ``name`` over two pose coordinates.
 
     Args:
@@ -439,11 +520,16 @@ def atlas(geometry: Geometry, name: str, axes: Any = ("x", "y"), ranges: Any = N
         length: length scaling the moment columns of Jinv for the condition
             number [m]; default the platform radius
             (:func:`~gauche_pin.analysis.quantities.characteristic_length`).
+        max_memory: the memory the atlas may take [B]; default
+            :data:`MEMORY_FRACTION` of the available memory
+            (:func:`memory_limit`).
 
     Returns:
         The :class:`Atlas`.
 
     Raises:
+        MemoryLimitError: the atlas would need more than ``max_memory``
+            (:func:`atlas_memory`); raised before the work.
         ConfigurationError: an unknown quantity or coordinate, a grid of zero
             points, a non-positive limit, an angle swept from a θ = 0 pose.
         NonFiniteError: NaN or infinite ranges, grid or base.
@@ -452,6 +538,15 @@ def atlas(geometry: Geometry, name: str, axes: Any = ("x", "y"), ranges: Any = N
     q = quantity(name)
     ax = _axes(axes)
     g = _grids(ranges, n, grid)
+    shape = (len(g[0]), len(g[1]))
+    if max_memory is None:
+        limit, source = memory_limit()
+    else:
+        limit, source = as_positive(max_memory, "max_memory", "B"), "max_memory"
+    estimate = atlas_memory(shape)
+    if estimate > limit:
+        raise MemoryLimitError(f"an atlas of {shape[0]} × {shape[1]} poses", estimate, limit,
+                               source, "use fewer points")
     if base is None:
         base = geometry.nominal_pose
     R0 = None
@@ -478,15 +573,22 @@ def atlas(geometry: Geometry, name: str, axes: Any = ("x", "y"), ranges: Any = N
     params = _Params(as_positive(k, "k", "N/m"), as_positive(leg_speed, "leg_speed", "m/s"),
                      as_positive(leg_force, "leg_force", "N"), as_positive(count, "count", "N"),
                      as_positive(length, "length", "m"))
-    P, R = grid_poses(ax, g, b, R0)
-    CB, d, rho = legs_batch(geometry, P, R)
-    Jinv = jinv_batch_from(CB, d, rho)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        values = q.reduce(Jinv, params)[:, q.column].reshape(len(g[0]), len(g[1]))
+    total = shape[0] * shape[1]
+    values = np.empty(total)
+    reachable = np.empty(total, dtype=bool)
     lo, hi = geometry.stroke
-    reach = ((rho >= lo) & (rho <= hi)).all(axis=1)
-    for a in (*g, values, b):
+    for start in range(0, total, CHUNK):
+        stop = min(start + CHUNK, total)
+        P, R = grid_poses(ax, g, b, R0, start, stop)
+        CB, d, rho = legs_batch(geometry, P, R)
+        Jinv = jinv_batch_from(CB, d, rho)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            values[start:stop] = q.reduce(Jinv, params)[:, q.column]
+        reach = ((rho >= lo) & (rho <= hi)).all(axis=1)
+        reach &= working_mask(geometry, d, R)
+        reachable[start:stop] = reach
+    values = values.reshape(shape)
+    reachable = reachable.reshape(shape)
+    for a in (*g, values, reachable, b):
         a.setflags(write=False)
-    reachable = np.asarray(reach).reshape(values.shape)
-    reachable.setflags(write=False)
     return Atlas(q, ax, g, values, reachable, b, geometry.name)

@@ -102,3 +102,72 @@ def test_console_script_is_installed() -> None:
     exe = [str(script)] if script.exists() else [shutil.which("gauche-pin") or "gauche-pin"]
     proc = subprocess.run([*exe, "info"], capture_output=True, text=True, check=True)
     assert "main gauche" in proc.stdout
+
+
+def test_ik_flags_a_pose_below_the_base(capsys: pytest.CaptureFixture[str]) -> None:
+    """The issue's pose: every leg within its stroke, but pointing down."""
+    code, out, _ = _run(["ik", '{"position": [0, 0, -0.5], "euler": [0, 0, 0]}'], capsys)
+    assert code == 0
+    data = json.loads(out)
+    assert data["out_of_stroke"] == []
+    assert data["assembly"] == "below the base: legs 1, 2, 3, 4, 5, 6 point down (B_i below A_i)"
+    assert data["reachable"] is False
+    np.testing.assert_allclose(data["leg_lengths"], 0.5402456929953259, rtol=1e-15)
+    code, out, _ = _run(["ik", '[{"coordinates": [0, 0, 0.5099, 0, 0, 0]}, '
+                               '{"coordinates": [0, 0, 0.5099, 0, 3.1416, 0]}]'], capsys)
+    nominal, flipped = json.loads(out)
+    assert (nominal["assembly"], nominal["reachable"]) == ("working", True)
+    assert flipped["assembly"] == "upside down: the platform's z axis points down"
+    assert flipped["reachable"] is False
+
+
+def test_fk_from_a_guess_below_the_base(capsys: pytest.CaptureFixture[str]) -> None:
+    g = gp.main_gauche()
+    rho = g.nominal_leg_lengths.tolist()
+    below = {"coordinates": [0, 0, 0.0714 - 0.5099, 0, 0, 0]}  # the nominal pose's mirror
+    code, out, err = _run(["fk", json.dumps({"rho": rho, "guess": below})], capsys)
+    assert code == 2 and out == ""
+    error = json.loads(err)
+    assert error["error"] == "AssemblyModeError"
+    assert "the guess is outside the working assembly mode: below the base" in error["message"]
+    code, out, _ = _run(["fk", json.dumps({"rho": rho, "guess": below, "assembly": "any"})],
+                        capsys)
+    assert code == 0
+    data = json.loads(out)
+    assert data["assembly"] == "below_base"
+    np.testing.assert_allclose(data["position"], [0, 0, 0.0714 - 0.5099], atol=1e-12)
+    code, out, _ = _run(["fk", json.dumps({"rho": rho})], capsys)
+    assert json.loads(out)["assembly"] == "working"
+
+
+def test_ik_of_an_empty_list_prints_an_empty_list(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = _run(["ik", "[]"], capsys)
+    assert (code, out, err) == (0, "[]\n", "")
+
+
+def test_ik_help_says_a_missing_orientation_is_level(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(["ik", "--help"])
+    assert info.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert 'Without "euler" or "rotation" the platform is level (the identity rotation)' in text
+    # ... which is what it computes.
+    code, out, _ = _run(["ik", '{"position": [0.01, 0, 0.5]}'], capsys)
+    assert code == 0
+    expected = gp.inverse_kinematics(gp.main_gauche(), gp.pose_from_coordinates(
+        [0.01, 0, 0.5, 0, 0, 0]))
+    np.testing.assert_allclose(json.loads(out)["leg_lengths"], expected, rtol=1e-15)
+
+
+def test_errors_are_written_in_utf8_not_escaped() -> None:
+    """Even where the locale asks for ASCII."""
+    bad = '{"position": [0, 0, 0.5], "rotation": [[2, 0, 0], [0, 1, 0], [0, 0, 1]]}'
+    env = {"PATH": "/usr/bin:/bin", "PYTHONIOENCODING": "ascii", "LC_ALL": "C",
+           "PYTHONPATH": str(Path(gp.__file__).parents[1])}  # the package under test
+    proc = subprocess.run([sys.executable, "-m", "gauche_pin.cli", "ik", bad],
+                          capture_output=True, env=env, check=False)
+    assert proc.returncode == 2 and proc.stdout == b""
+    line = proc.stderr.decode("utf-8")
+    assert line.count("\n") == 1 and "\\u" not in line
+    assert json.loads(line)["message"] == ("rotation matrix is not in SO(3): max|RᵀR − I| = 3 "
+                                           "(limit 1e-08), det R = 2 (must be +1)")

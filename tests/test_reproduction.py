@@ -287,7 +287,7 @@ def test_atlas_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> No
     # Report units for bare numbers, an angle axis, a base pose.
     code = main(["atlas", "manipulability", "--axes", "psi,theta", "--report-units",
                  "--range=-90:90,-30:30", "--n", "9", "--base", "1,0,50.99,0,0,0",
-                 "--out", str(tmp_path)])
+                 "--out", str(tmp_path), "--overwrite"])
     assert code == 0
     out = json.loads(capsys.readouterr().out)
     psi, theta = out["min"]["report_coordinates"]
@@ -310,3 +310,142 @@ def test_atlas_command_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert main([*argv, "--out", str(tmp_path)]) == 2
     err = json.loads(capsys.readouterr().err)
     assert message in err["message"]
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["--range=-8deg:8deg,-8cm:8cm"], "x is a length: '-8deg' has the unit 'deg'"),
+    (["--range=-8cm:8cm,-0.1rad:0.1rad"], "y is a length: '-0.1rad' has the unit 'rad'"),
+    (["--axes", "psi,theta", "--range=-8cm:8cm,-30deg:30deg"],
+     "psi is an angle: '-8cm' has the unit 'cm'"),
+    (["--axes", "x,theta", "--range=-8cm:8cm,-30deg:30mm"],
+     "theta is an angle: '30mm' has the unit 'mm'"),
+    (["--axes", "z,phi", "--range=40cm:0.6m,-1m:1m"], "phi is an angle: '-1m' has the unit 'm'"),
+    (["--base", "0,0,51deg,0,0,0"], "z is a length: '51deg' has the unit 'deg'"),
+    (["--base", "0,0,0.51,0,0,2cm"], "phi is an angle: '2cm' has the unit 'cm'"),
+    (["--base", "0,0,0.51,0,0"], "expected six coordinates x,y,z,psi,theta,phi, got 5"),
+])
+def test_atlas_units_are_checked_against_the_axis(tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str],
+                                                  argv: list[str], message: str) -> None:
+    assert main(["atlas", "K_xx", "--n", "3", *argv, "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in json.loads(err)["message"]
+    assert not (tmp_path / "out").exists()  # refused before the work
+    # The right units are read as such.
+    assert main(["atlas", "K_xx", "--n", "3", "--axes", "x,theta",
+                 "--range=-80mm:0.08m,-30deg:0.5236rad", "--base", "0,0,510mm,0,0,0deg",
+                 "--out", str(tmp_path / "ok")]) == 0
+    out = json.loads(capsys.readouterr().out)
+    saved = np.load(tmp_path / "ok" / "K_xx_x_theta.npz")
+    np.testing.assert_allclose(saved["x"], [-0.08, 0.0, 0.08], atol=1e-15)
+    np.testing.assert_allclose(saved["theta"], [-np.pi / 6, (0.5236 - np.pi / 6) / 2, 0.5236],
+                               atol=1e-15)
+    np.testing.assert_allclose(saved["base"], [0, 0, 0.51, 0, 0, 0], atol=1e-15)
+    assert out["n"] == [3, 3]
+
+
+def _refuse_the_work(monkeypatch: pytest.MonkeyPatch) -> None:
+    def boom(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the work started before the output was checked")
+
+    monkeypatch.setattr(gp.analysis, "atlas", boom)
+    monkeypatch.setattr(rp, "checks", boom)
+
+
+def _bad_outputs(tmp_path: Path) -> list[tuple[str, str]]:
+    (tmp_path / "afile").write_text("x", encoding="utf-8")
+    return [("/proc/x", "cannot be created"), (str(tmp_path / "afile"), "is a file"),
+            (str(tmp_path / "afile" / "sub"), "is under the file"), ("", "is empty")]
+
+
+@pytest.mark.parametrize("command", [["atlas", "F_z"], ["reproduce"]])
+def test_unusable_output_folders_fail_before_the_work(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+        command: list[str]) -> None:
+    _refuse_the_work(monkeypatch)
+    for out, message in _bad_outputs(tmp_path):
+        assert main([*command, "--out", out]) == 2, out
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1
+        error = json.loads(err)
+        assert error["error"] == "OutputPathError" and message in error["message"], out
+
+
+def test_atlas_needs_overwrite_for_a_folder_with_files(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "atlases"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine", encoding="utf-8")
+    assert main(["atlas", "K_zz", "--n", "4", "--out", str(out)]) == 2
+    message = json.loads(capsys.readouterr().err)["message"]
+    assert message == (f"{out}: the atlas folder already holds 1 entries (notes.txt); pass "
+                       "--overwrite (overwrite=True) to write into it, or choose another folder")
+    assert sorted(e.name for e in out.iterdir()) == ["notes.txt"]
+    assert main(["atlas", "K_zz", "--n", "4", "--out", str(out), "--overwrite"]) == 0
+    capsys.readouterr()
+    assert sorted(e.name for e in out.iterdir()) == ["K_zz_x_y.npz", "K_zz_x_y_surface.png",
+                                                      "notes.txt"]
+    assert (out / "notes.txt").read_text(encoding="utf-8") == "mine"
+    # A second atlas into the same folder does not replace the first silently.
+    assert main(["atlas", "K_zz", "--n", "5", "--out", str(out)]) == 2
+    assert "already holds 3 entries" in json.loads(capsys.readouterr().err)["message"]
+    assert np.load(out / "K_zz_x_y.npz")["values"].shape == (4, 4)
+
+
+@pytest.mark.parametrize("n", ["5000", "200"])
+def test_an_atlas_too_large_for_the_memory_is_refused_in_one_line(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+        n: str) -> None:
+    _refuse_the_work(monkeypatch)
+    import importlib
+
+    module = importlib.import_module("gauche_pin.analysis.atlas")
+    limit = 12e9 if n == "5000" else 20e6
+    monkeypatch.setattr(module, "memory_limit", lambda: (limit, "half the available memory"))
+    assert main(["atlas", "F_z", "--n", n, "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    error = json.loads(err)
+    assert error["error"] == "MemoryLimitError"
+    expected = {"5000": "5000 × 5000 poses and their surface figure needs about 13.4 GB of "
+                        "memory, above the limit of 12 GB",
+                "200": "200 × 200 poses and their surface figure needs about 29.9 MB of "
+                       "memory, above the limit of 20 MB"}[n]
+    assert expected in error["message"] and "(half the available memory); lower --n" in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_reproduce_replaces_its_own_output_only(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+        items: list[rp.Check]) -> None:
+    """docs/ holds other documents: reproduce writes beside them, replaces its
+    own report and figures, and asks --overwrite for anything else in their
+    way."""
+    docs = tmp_path / "docs"
+    (docs / "figures").mkdir(parents=True)
+    (docs / "protocol.md").write_text("# the wire protocol", encoding="utf-8")
+    (docs / "reproduction.md").write_text(
+        (ROOT / "docs" / "reproduction.md").read_text(encoding="utf-8"), encoding="utf-8")
+    figure = REPORT_FIGURES[0].filename
+    (docs / "figures" / figure).write_bytes(b"old")
+    monkeypatch.setattr(rp, "checks", lambda: items)
+    assert main(["reproduce", "--no-figures", "--out", str(docs)]) == 0
+    capsys.readouterr()
+    assert (docs / "protocol.md").read_text(encoding="utf-8") == "# the wire protocol"
+    assert (docs / "reproduction.md").read_text(encoding="utf-8") == rp.render(items, ())
+    # Someone else's reproduction.md, or a foreign file among the figures.
+    (docs / "reproduction.md").write_text("# my notes", encoding="utf-8")
+    assert main(["reproduce", "--no-figures", "--out", str(docs)]) == 2
+    assert json.loads(capsys.readouterr().err)["message"] == (
+        f"{docs / 'reproduction.md'}: was not written by gauche-pin reproduce; pass "
+        "--overwrite to replace it, or choose another folder")
+    assert (docs / "reproduction.md").read_text(encoding="utf-8") == "# my notes"
+    assert main(["reproduce", "--no-figures", "--out", str(docs), "--overwrite"]) == 0
+    capsys.readouterr()
+    assert (docs / "reproduction.md").read_text(encoding="utf-8") == rp.render(items, ())
+    (docs / "figures" / "mine.png").write_bytes(b"mine")
+    _refuse_the_work(monkeypatch)
+    assert main(["reproduce", "--out", str(docs)]) == 2
+    assert "holds 1 entries that gauche-pin reproduce does not write (mine.png)" in \
+        json.loads(capsys.readouterr().err)["message"]
+    assert (docs / "figures" / figure).read_bytes() == b"old"

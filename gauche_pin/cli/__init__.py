@@ -28,7 +28,12 @@ which case inputs and outputs are in the report's cm and degrees.
 
 A pose is an object with ``"position"`` [m] and either ``"rotation"`` (3×3)
 or ``"euler"`` (ψ, θ, φ, the report's z-x-z angles [rad]); or with
-``"coordinates"`` (x, y, z, ψ, θ, φ).
+``"coordinates"`` (x, y, z, ψ, θ, φ). A pose with a position only is level:
+its rotation is the identity.
+
+Output is UTF-8 JSON (non-ASCII characters as they are, not escaped). An
+error is one JSON line on standard error, ``{"error": ..., "message": ...}``,
+with exit status 2.
 """
 
 from __future__ import annotations
@@ -63,27 +68,42 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _utf8(stream: object) -> None:
+    """Make a text stream write UTF-8, whatever the locale says."""
+    encoding = str(getattr(stream, "encoding", None) or "").lower().replace("-", "")
+    if encoding != "utf8":
+        try:
+            stream.reconfigure(encoding="utf-8")  # type: ignore[attr-defined]
+        except (AttributeError, ValueError, OSError):
+            pass  # not a reconfigurable text stream (a test's capture, ...)
+
+
+def _error(exc: GauchePinError) -> int:
+    """Print ``exc`` as one JSON line on standard error; the exit code, 2."""
+    data = {"error": type(exc).__name__}
+    if isinstance(exc, ForwardKinematicsError):
+        data["reason"] = exc.reason
+    data["message"] = str(exc)
+    print(json.dumps(data, ensure_ascii=False), file=sys.stderr)
+    return 2
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``gauche-pin`` console script; returns the exit code."""
+    for stream in (sys.stdout, sys.stderr):
+        _utf8(stream)
     args = _parser().parse_args(argv)
     if getattr(args, "run", None) is not None:
         try:
             return int(args.run(args))
         except GauchePinError as exc:
-            print(json.dumps({"error": type(exc).__name__, "message": str(exc)}),
-                  file=sys.stderr)
-            return 2
+            return _error(exc)
     geometry = GEOMETRIES[args.geometry]()
     try:
         out = args.func(geometry, args)
-    except ForwardKinematicsError as exc:
-        print(json.dumps({"error": type(exc).__name__, "reason": exc.reason,
-                          "message": str(exc)}), file=sys.stderr)
-        return 2
     except GauchePinError as exc:
-        print(json.dumps({"error": type(exc).__name__, "message": str(exc)}), file=sys.stderr)
-        return 2
-    if out:
+        return _error(exc)
+    if out is not None:  # None: the command printed its own output
         print(dumps(out))
     return 0
 

@@ -90,19 +90,24 @@ def pose_to_json(pose: pin.SE3, units: Units, reference: pin.SE3 | None = None
 
 
 def dumps(obj: Any, indent: str = "") -> str:
-    """JSON with objects one key per line and numeric lists kept on one line."""
+    """JSON with objects one key per line and numeric lists kept on one line;
+    non-ASCII characters are written as they are (the output is UTF-8)."""
     inner = indent + "  "
     if isinstance(obj, dict):
         if not obj:
             return "{}"
-        items = [f"{inner}{json.dumps(k)}: {dumps(v, inner)}" for k, v in obj.items()]
+        items = [f"{inner}{_json(k)}: {dumps(v, inner)}" for k, v in obj.items()]
         return "{\n" + ",\n".join(items) + "\n" + indent + "}"
     if isinstance(obj, list) and any(isinstance(x, dict | list) for x in obj):
         if all(isinstance(x, list) and not any(isinstance(y, dict | list) for y in x)
                for x in obj):
-            return "[" + ", ".join(json.dumps(x) for x in obj) + "]"
+            return "[" + ", ".join(_json(x) for x in obj) + "]"
         return "[\n" + ",\n".join(inner + dumps(x, inner) for x in obj) + "\n" + indent + "]"
-    return json.dumps(obj)
+    return _json(obj)
+
+
+def _json(obj: Any) -> str:
+    return json.dumps(obj, ensure_ascii=False)
 
 
 def progress_bar(stream: Any) -> Any:

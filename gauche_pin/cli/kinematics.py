@@ -13,7 +13,7 @@ from ..kinematics import METHODS, forward_kinematics, inverse_kinematics, leg_st
 from ._common import Units, numbers, pose_from_json, pose_to_json, read_json
 
 
-def _cmd_info(geometry: Geometry, args: argparse.Namespace) -> dict[str, Any]:
+def _cmd_info(geometry: Geometry, args: argparse.Namespace) -> dict[str, Any] | None:
     u = Units(args.report_units)
     nominal = geometry.nominal_pose
     rho = geometry.nominal_leg_lengths
@@ -53,7 +53,7 @@ def _cmd_info(geometry: Geometry, args: argparse.Namespace) -> dict[str, Any]:
                 f"({b[0]:8.4f}, {b[1]:8.4f}, {b[2]:7.4f})   {out['nominal_leg_lengths'][i]:.6g}"
             )
         print("\n".join(lines))
-        return {}
+        return None
     return out
 
 
@@ -73,11 +73,14 @@ def _cmd_ik(geometry: Geometry, args: argparse.Namespace) -> dict[str, Any] | li
     for k, obj in enumerate(poses):
         pose = pose_from_json(obj, u, f"pose[{k}]" if isinstance(data, list) else "pose")
         state = leg_state(geometry, pose)
+        out_of_stroke = [int(i) + 1 for i in geometry.out_of_stroke(state.lengths)]
         results.append({
             "leg_lengths": (state.lengths / u.length).tolist(),
             "unit_vectors": state.unit_vectors.tolist(),
             "leg_euler_angles": (state.euler_angles / u.angle).tolist(),
-            "out_of_stroke": [int(i) + 1 for i in geometry.out_of_stroke(state.lengths)],
+            "out_of_stroke": out_of_stroke,
+            "assembly": state.assembly.describe(),
+            "reachable": state.assembly.working and not out_of_stroke,
         })
     return results if isinstance(data, list) else results[0]
 
@@ -87,7 +90,7 @@ def _cmd_fk(geometry: Geometry, args: argparse.Namespace) -> dict[str, Any]:
     data = read_json(args.input)
     if not isinstance(data, dict):
         raise ConfigurationError("expected a JSON object with 'rho'", "input")
-    allowed = {"rho", "guess", "method", "jacobian", "tol"}
+    allowed = {"rho", "guess", "method", "jacobian", "tol", "assembly"}
     unknown = set(data) - allowed
     if unknown:
         raise ConfigurationError("unknown key", "input", sorted(unknown)[0])
@@ -108,12 +111,40 @@ def _cmd_fk(geometry: Geometry, args: argparse.Namespace) -> dict[str, Any]:
         if isinstance(tol, bool) or not isinstance(tol, int | float):
             raise ConfigurationError(f"expected a number, got {tol!r}", "input", "tol")
         kwargs["tol"] = float(tol) * u.length
+    if "assembly" in data:
+        if data["assembly"] not in ("working", "any"):
+            raise ConfigurationError(f"expected 'working' or 'any', got {data['assembly']!r}",
+                                     "input", "assembly")
+        kwargs["assembly"] = data["assembly"]
     res = forward_kinematics(geometry, rho, guess, method, **kwargs)
     out = pose_to_json(res.pose, u, guess if guess is not None else geometry.nominal_pose)
     out.update(converged=res.converged, iterations=res.iterations,
-               residual=res.residual / u.length, method=res.method, jacobian=res.jacobian)
+               residual=res.residual / u.length, method=res.method, jacobian=res.jacobian,
+               assembly=res.assembly)
     out["leg_lengths"] = (inverse_kinematics(geometry, res.pose) / u.length).tolist()
     return out
+
+
+_POSE_HELP = (
+    'A pose is {"position": [x, y, z]} with "euler": [psi, theta, phi] (the report\'s '
+    'z-x-z angles) or "rotation": a 3x3 matrix, or {"coordinates": [x, y, z, psi, theta, '
+    'phi]}. Without "euler" or "rotation" the platform is level (the identity rotation). '
+    "Units: m and rad, or cm and degrees with --report-units.")
+
+_IK_EPILOG = (
+    f"{_POSE_HELP} Each result has the leg lengths, unit vectors and leg angles, the legs "
+    'out of their stroke, "assembly": "working" or why the pose is outside the working '
+    "assembly mode (below the base, upside down, beyond the universal joints' ±90°), and "
+    '"reachable": within every stroke and in the working mode. A pose the platform cannot '
+    "take is reported, not refused (exit status 0): read \"reachable\". A list in gives a "
+    "list out (an empty list, [])."
+)
+
+_FK_EPILOG = (
+    f"{_POSE_HELP} 'guess' is a pose; 'assembly' is \"working\" (default: a guess and a "
+    'result in the working assembly mode, the platform above the base, only) or "any" '
+    '(any mode; "assembly" in the output names the one found).'
+)
 
 
 def register(sub: Any, common: argparse.ArgumentParser) -> None:
@@ -121,10 +152,12 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p = sub.add_parser("info", parents=[common], help="geometry, nominal leg lengths, strokes")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=_cmd_info)
-    for name, func, what in (("ik", _cmd_ik, "a pose, or a list of poses"),
-                             ("fk", _cmd_fk, "an object with 'rho' and optional 'guess', "
-                                             "'method', 'jacobian', 'tol'")):
-        p = sub.add_parser(name, parents=[common], help=f"{name.upper()}: JSON in and out")
+    for name, func, what, epilog in (
+            ("ik", _cmd_ik, "a pose, or a list of poses", _IK_EPILOG),
+            ("fk", _cmd_fk, "an object with 'rho' and optional 'guess', 'method', "
+                            "'jacobian', 'tol', 'assembly'", _FK_EPILOG)):
+        p = sub.add_parser(name, parents=[common], help=f"{name.upper()}: JSON in and out",
+                           epilog=epilog)
         p.add_argument("input", nargs="?", default=None,
                        help=f"JSON: {what}; read from stdin when absent or '-'")
         p.set_defaults(func=func)

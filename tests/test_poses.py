@@ -131,7 +131,7 @@ def test_errors_pickle() -> None:
 
 
 def test_euler_angles_of_bad_types_raise_typed_errors() -> None:
-    with pytest.raises(gp.InputShapeError):
+    with pytest.raises(gp.InputTypeError, match="psi must be numbers"):  # a TypeError
         gp.euler_to_rotation("a", 0.0, 0.0)
     with pytest.raises(gp.InputShapeError):
         gp.euler_to_rotation(np.zeros(2), np.zeros(3), 0.0)

@@ -462,6 +462,98 @@ def test_glitch_filter_rejects_spikes_and_accepts_lasting_changes():
     assert f.filter(step * 0.15, step, saturated)[1][5]
 
 
+def _counts_and_forces(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return counts * 0.146, counts
+
+
+@pytest.mark.parametrize("threshold", [20, None])
+def test_a_saturated_count_is_never_a_force_even_after_a_jump(threshold):
+    """Figs 2.17 and 2.35's spikes: a glitch, then a saturated reading of the
+    same leg, counted as two readings of a lasting change and believed.
+    A saturated count is never used; its leg keeps its last good force and the
+    reading is counted."""
+    f = GlitchFilter(threshold=threshold, persist=2)
+    no = np.zeros(6, dtype=bool)
+    counts = np.full(6, 34)  # 5 N
+    f.filter(*_counts_and_forces(counts), no)
+    glitch = counts.copy()
+    glitch[0] += 25
+    f.filter(*_counts_and_forces(glitch), no)
+    top = counts.copy()
+    top[0] = 2047  # the ADC's limit: 299 N
+    saturated = no.copy()
+    saturated[0] = True
+    out, held = f.filter(*_counts_and_forces(top), saturated)
+    assert held.tolist() == [True] + [False] * 5
+    expected = (34 + 25) * 0.146 if threshold is None else 34 * 0.146
+    assert out[0] == pytest.approx(expected)  # the last good force, not 299 N
+    assert not f.unknown_any
+    out, held = f.filter(*_counts_and_forces(counts), no)
+    assert not held.any() and out[0] == pytest.approx(34 * 0.146)
+    assert f.saturated_count.tolist() == [1, 0, 0, 0, 0, 0]
+    assert f.rejected_count.sum() == (0 if threshold is None else 1)
+
+
+def test_a_saturation_that_lasts_or_comes_first_is_an_unknown_force():
+    f = GlitchFilter(threshold=20, persist=2)
+    no = np.zeros(6, dtype=bool)
+    top = np.full(6, 34)
+    top[3] = -2048
+    saturated = no.copy()
+    saturated[3] = True
+    out, held = f.filter(*_counts_and_forces(top), saturated)  # no good value yet
+    assert f.unknown.tolist() == saturated.tolist() and held[3] and math.isnan(out[3])
+    f.reset()
+    counts = np.full(6, 34)
+    f.filter(*_counts_and_forces(counts), no)
+    f.filter(*_counts_and_forces(top), saturated)
+    assert not f.unknown_any  # one saturated reading: a bad reading, held
+    out, held = f.filter(*_counts_and_forces(top), saturated)
+    assert f.unknown[3] and out[3] == pytest.approx(34 * 0.146)  # twice: a load
+    f.filter(*_counts_and_forces(counts), no)
+    assert not f.unknown_any and not f.held.any()
+
+
+def test_a_glitched_reading_seen_twice_is_one_reading():
+    f = GlitchFilter(threshold=20, persist=2)
+    no = np.zeros(6, dtype=bool)
+    counts = np.full(6, 34)
+    f.filter(*_counts_and_forces(counts), no, 0.0)
+    glitch = counts.copy()
+    glitch[2] -= 28
+    for _ in range(3):  # the link had nothing newer
+        out, held = f.filter(*_counts_and_forces(glitch), no, 0.016)
+        assert held[2] and out[2] == pytest.approx(34 * 0.146)
+    assert f.rejected_count[2] == 1
+    out, held = f.filter(*_counts_and_forces(glitch), no, 0.032)  # a second reading
+    assert not held.any() and out[2] == pytest.approx(6 * 0.146)
+
+
+@pytest.mark.parametrize("rejection", [False, True])
+def test_the_controller_holds_a_saturated_force_and_stops_on_a_lasting_one(rejection):
+    emu, _contact, controller = face_scenario("ideal", glitch_rejection=rejection)
+    run(emu, controller, 3.0)
+    assert controller.mode == Mode.CONTACT
+    good = emu.read()
+    before = controller.update(good).diagnostics.wrench.copy()
+    forces, counts = good.leg_forces.copy(), good.leg_force_counts.copy()
+    forces[1], counts[1] = -299.0, -2048  # one reading at the ADC's limit
+    flag = np.zeros(6, dtype=bool)
+    flag[1] = True
+    T = emu.link_period
+    bad = dataclasses.replace(good, t=good.t + T, leg_forces=forces,
+                              leg_force_counts=counts, force_saturated=flag)
+    command = controller.update(bad)
+    d = command.diagnostics
+    np.testing.assert_allclose(d.wrench, before, atol=1e-9)  # the same lengths and forces
+    assert command.ok and d.saturated[1] and d.glitches[1]
+    command = controller.update(dataclasses.replace(bad, t=good.t + 2 * T))
+    assert command.status == Status.FORCE_SATURATED and not command.rho_dot.any()
+    assert "leg 2" in command.diagnostics.qp_status
+    assert controller.glitch_filter.saturated_count[1] == 2
+    assert controller.update(dataclasses.replace(good, t=good.t + 3 * T)).ok
+
+
 def test_pose_estimator_tracks_a_random_walk_exactly_and_recovers_from_jumps():
     rng = np.random.default_rng(6)
     estimator = PoseEstimator(G, tol=1e-10)
@@ -761,7 +853,10 @@ def test_glitch_rejection_removes_the_faulty_readings_from_the_force_estimate():
         errors[rejection] = float(np.abs(estimate - true)[t > 10.0].max())
     print(f"shared_memory: worst |‖F_c‖ − true normal force| {errors[False]:.3f} N raw, "
           f"{errors[True]:.3f} N with glitch rejection")
-    assert errors[False] > 1.0
+    # Without rejection only the glitches get through (20-30 counts on one
+    # leg: tenths of a newton); a saturated count (±300 N on a leg, tens of
+    # N on the estimate) is held either way.
+    assert 0.3 < errors[False] < 2.0
     assert errors[True] < 0.2
 
 

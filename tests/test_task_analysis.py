@@ -127,6 +127,34 @@ def test_means_deviations_excess_and_losses_by_hand() -> None:
     assert s.length == pytest.approx(9 * MM)
 
 
+def test_samples_with_a_held_force_are_left_out_of_the_force_statistics() -> None:
+    """A sample whose force used a held leg force (a saturated count or a
+    rejected glitch, the log's ``held`` bitmask) is no measurement: out of
+    the means, deviations, contact count, losses and both sides of the band
+    shares, counted in ``n_held``; its (u, v) still makes contour length."""
+    f = np.array([5.0, 5.0, 0.2, 5.0, 9.0, 5.0, 5.0, 5.0, 5.0, 5.0])
+    P = np.column_stack((np.arange(10) * MM, np.zeros(10)))
+    log = contour_log(P, np.column_stack((f, np.zeros(10))))
+    held = np.zeros(10)
+    held[2], held[4] = 1.0, 2.0**5  # leg 1, leg 6
+    saturated = np.zeros(10)
+    saturated[4] = 2.0**5
+    log.columns["held"], log.columns["saturated"] = held, saturated
+    s = contour_stats(log, step=None)
+    assert (s.n_held, s.n_saturated) == (2, 1)
+    assert s.mean_force == pytest.approx(5.0) and s.std_force == pytest.approx(0.0)
+    assert s.mean_contact_force == pytest.approx(5.0)
+    assert (s.n_contact, s.n_losses) == (8, 0)  # the 0.2 N sample is no loss: it was held
+    assert s.band_percent(4.5, 5.5) == pytest.approx(100.0)  # of the measured samples' length
+    assert s.length == pytest.approx(9 * MM)
+    d = s.as_dict()
+    assert (d["n_held"], d["n_saturated"]) == (2, 1)
+    # Without the column (an older log) every sample counts.
+    del log.columns["held"], log.columns["saturated"]
+    old = contour_stats(log, step=None)
+    assert old.n_held == 0 and old.n_losses == 1 and old.mean_force == pytest.approx(f.mean())
+
+
 def test_report_excess_serial_link() -> None:
     """§2.5.1.1: a mean contact force of 7.74 N at a 4.5 N set-point is 72 % above it."""
     f = np.full(50, 7.74)

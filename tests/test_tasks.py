@@ -269,6 +269,32 @@ def test_the_crank_centre_and_radius_are_found():
     assert s["turned"] > 1.5  # the crank did turn (6 cm of a 3 cm radius: 2 rad)
 
 
+def test_saturated_readings_never_reach_the_logged_contact_force():
+    """Figs 2.17 and 2.35 showed spikes of about 59 N, each from one saturated
+    count (±300 N on one leg) that passed the glitch rejection while the
+    true force stayed at 5 N. With the emulator's saturation ten times the
+    preset's, the wood's first contact and its first 10 s on the face: the
+    saturated readings are held, flagged in the log and left out of the
+    statistics, and no spike reaches the logged contact force."""
+    task = load_task(ROOT / "controllers" / "contour_wood.toml").replace(
+        stop_distance=0.003, max_time=12.0)
+    rate = 10 * task.emulator_params.saturation_rate
+    task = type(task)(task.params, task.controller_table, {"saturation_rate": rate}, task.source)
+    assert task.emulator_params.saturation_rate == pytest.approx(0.03)
+    result = task.run()
+    log = result.log
+    print(f"worst logged force {np.nanmax(log['force']):.2f} N in {len(log)} readings")
+    assert np.nanmax(log["force"]) <= 10.0
+    saturated = log["saturated"] != 0
+    legs = np.abs(log.stack(*(f"f{i}" for i in range(1, 7))))
+    assert saturated.sum() >= 10  # the readings the controller was given were saturated
+    assert legs[saturated].max(axis=1).min() > 250.0  # ... at an ADC limit
+    assert np.all(log["held"][saturated] != 0)  # and held
+    assert (log["mode"] == 1).sum() > 100  # in contact, pressing at 5 N
+    assert result.stats["n_saturated"] == int(saturated.sum())
+    assert result.stats["n_held"] >= result.stats["n_saturated"]
+
+
 def test_the_contour_length_is_measured_above_the_estimate_jitter():
     assert TRACE_STEP == pytest.approx(5e-4)
     stats = contour_stats(RunLog.from_rows(

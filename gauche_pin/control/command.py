@@ -18,6 +18,8 @@ __all__ = ["Command", "Diagnostics", "Mode", "Status"]
 
 _EMPTY = np.zeros(0)
 _EMPTY.flags.writeable = False
+_NO_LEG = np.zeros(6, dtype=bool)
+_NO_LEG.flags.writeable = False
 
 
 class Status(enum.StrEnum):
@@ -37,6 +39,9 @@ class Status(enum.StrEnum):
     """The contact search went its whole guard distance without contact."""
     LOST_CONTACT = "lost_contact"
     """Contact was lost and no recovery hook gave a velocity."""
+    FORCE_SATURATED = "force_saturated"
+    """A force sensor read an ADC limit on successive readings, or before
+    any good reading: the force is unknown (zero speeds sent)."""
 
 
 class Mode(enum.StrEnum):
@@ -73,10 +78,14 @@ class Diagnostics:
         qp_status: the solver's own status text.
         solve_time: time spent in the QP solver [s].
         cycle_time: time spent in the whole update [s].
-        glitches: (6,) legs whose force reading was rejected as a glitch.
+        glitches: (6,) legs whose force reading was held (its last good
+            force used instead): a saturated count, or a glitch rejected.
         multipliers: (m,) the QP's constraint multipliers (OSQP's sign:
             > 0 on an upper bound, < 0 on a lower one), empty without a QP.
         row_names: (m,) what each multiplier's constraint is.
+        saturated: (6,) legs whose force count was at an ADC limit on this
+            reading (``Reading.force_saturated``; held, so also in
+            ``glitches``).
     """
 
     t: float
@@ -93,6 +102,7 @@ class Diagnostics:
     glitches: np.ndarray
     multipliers: np.ndarray = dataclasses.field(default_factory=lambda: _EMPTY)
     row_names: tuple[str, ...] = ()
+    saturated: np.ndarray = dataclasses.field(default_factory=lambda: _NO_LEG)
 
     @property
     def active(self) -> tuple[str, ...]:

@@ -2,7 +2,11 @@
 
 :class:`QPController` runs, for one :class:`~gauche_pin.hardware.Reading`:
 
-1. optional glitch rejection of the force readings (§2.4.1);
+1. the force readings that are not measurements held at the leg's last good
+   value: a saturated count always, an inconsistent one (a glitch) with
+   glitch rejection (§2.4.1, :class:`~.estimation.GlitchFilter`); a leg
+   saturated on successive readings stops the cycle
+   (``Status.FORCE_SATURATED``);
 2. the pose by forward kinematics of the measured lengths, warm-started
    (with the inverse Jacobian and the Jacobian at that pose);
 3. the contact wrench on the environment, −(J⁻ᵗ·f − weight), with the
@@ -69,7 +73,8 @@ class CycleParams(Params):
             model's nominal value (see :func:`nominal_moving_mass`).
         moving_com: calibrated centre of gravity G, platform frame [m];
             None: the nominal one.
-        glitch_rejection: reject inconsistent successive force readings (§2.4.1).
+        glitch_rejection: reject inconsistent successive force readings
+            (§2.4.1); saturated readings are held whatever this is.
         glitch_threshold: largest consistent change between readings [counts].
         solver: QP solver name (``"osqp"`` or any installed for qpsolvers).
         fk_tolerance: forward-kinematics threshold [m].
@@ -112,7 +117,8 @@ class QPController(Controller):
         solver: the QP solver (:func:`~gauche_pin.control.qp.make_solver`).
         qp: the QP builder (:class:`~gauche_pin.control.leg_qp.LegSpeedQP`).
         pose_estimator: forward kinematics of the readings.
-        glitch_filter: the optional force-glitch filter.
+        glitch_filter: holds the saturated force readings, and the glitches
+            with ``glitch_rejection``; its counts are the run's.
         mode: the controller's state (:class:`Mode`).
     """
 
@@ -129,7 +135,7 @@ class QPController(Controller):
         nominal = manipulability(self.geometry, self.geometry.nominal_pose.homogeneous)
         self._singularity_floor = p.limits.singularity_margin * nominal
         self.pose_estimator = PoseEstimator(self.geometry, p.fk_tolerance)
-        self.glitch_filter = GlitchFilter(p.glitch_threshold)
+        self.glitch_filter = GlitchFilter(p.glitch_threshold if p.glitch_rejection else None)
         self.mode = Mode.IDLE
         self._history: collections.deque[np.ndarray] = collections.deque(
             maxlen=max(p.limits.pending_orders, 1))
@@ -171,11 +177,11 @@ class QPController(Controller):
         t0 = time.perf_counter()
         if type(reading) is not Reading and not isinstance(reading, Reading):
             raise InputTypeError("reading", reading, "a Reading (robot.read())")
-        forces = reading.leg_forces
-        glitches = _NO_GLITCH
-        if self.params.glitch_rejection:
-            forces, glitches = self.glitch_filter.filter(forces, reading.leg_force_counts,
-                                                         reading.force_saturated)
+        # A saturated count is never a force; with glitch rejection an
+        # inconsistent one is not either (§2.4.1): both hold the leg's last
+        # good force.
+        forces, glitches = self.glitch_filter.filter(
+            reading.leg_forces, reading.leg_force_counts, reading.force_saturated, reading.t)
         # Fig. 2.1, "module de cinématique directe": ρ → X.
         pose = self.pose_estimator.update(reading.leg_lengths)
         if pose is None:
@@ -185,6 +191,11 @@ class QPController(Controller):
         # opposite.
         wrench = weight_wrench(pose, self.mass, self.com)
         wrench -= self.pose_estimator.jinv.T @ forces
+        if self.glitch_filter.unknown_any:
+            legs = ", ".join(str(i + 1) for i in np.flatnonzero(self.glitch_filter.unknown))
+            return self.stop(Status.FORCE_SATURATED, reading, pose, t0,
+                             f"force sensor of leg {legs} saturated: the force is unknown",
+                             glitches, wrench)
         return self.law(reading, pose, forces, wrench, glitches, t0)
 
     @abc.abstractmethod
@@ -216,7 +227,7 @@ class QPController(Controller):
             self._sent(rho_dot)
         diag = Diagnostics(reading.t, pose, wrench, force, v_normal, v_tangent, twist, self.mode,
                            result.status, result.solve_time, time.perf_counter() - t0, glitches,
-                           result.y, problem.row_names)
+                           result.y, problem.row_names, reading.force_saturated)
         return Command(rho_dot, Status.OK, diag)
 
     def stop(self, status: Status, reading: Reading, pose: pin.SE3 | None, t0: float, why: str,
@@ -228,5 +239,6 @@ class QPController(Controller):
         diag = Diagnostics(reading.t, pose, _ZERO6 if wrench is None else wrench,
                            ZERO3 if force is None else force, ZERO3, ZERO3, _ZERO6, self.mode,
                            why, 0.0 if result is None else result.solve_time,
-                           time.perf_counter() - t0, glitches)
+                           time.perf_counter() - t0, glitches,
+                           saturated=reading.force_saturated)
         return Command(np.zeros(6), status, diag)

@@ -12,9 +12,9 @@ From one :class:`~gauche_pin.hardware.Reading`:
    the normal direction is recovered by removing the friction share along
    the last tangential motion (:func:`remove_friction`).
 
-Optionally, glitches are rejected by comparing successive readings, the
-report's remedy for its 5 % of bad force readings (§2.4.1,
-:class:`GlitchFilter`).
+Saturated force counts are never used as forces, and optionally glitches
+are rejected by comparing successive readings, the report's remedy for its
+5 % of bad force readings (§2.4.1, :class:`GlitchFilter`).
 """
 
 from __future__ import annotations
@@ -41,6 +41,7 @@ _I6 = np.eye(6)
 _dgesv = lapack.dgesv
 _NONE_REJECTED = np.zeros(6, dtype=bool)
 _NONE_REJECTED.flags.writeable = False
+_NO_FLAGS = _NONE_REJECTED.tobytes()
 
 
 class PoseEstimator:
@@ -134,52 +135,135 @@ class PoseEstimator:
 
 
 class GlitchFilter:
-    """Reject force readings inconsistent with the previous one (§2.4.1).
+    """Hold force readings that are not measurements: saturated counts and
+    glitches (§2.4.1).
 
-    The report finds that about 5 % of readings are off by 20-30 counts and
-    advises "two successive readings checked for consistency". Here each
-    reading is checked against the last accepted one: a leg whose count
-    jumps by more than ``threshold`` counts keeps its last accepted force for
-    this cycle, unless the jump persists over ``persist`` readings (a real
-    change of force, e.g. a first contact), which is then accepted. A count
-    at an ADC limit is always treated as a glitch while it lasts ``persist``
-    readings.
+    **Saturation.** A count at an ADC limit (``Reading.force_saturated``)
+    says only that the force is beyond the sensor's range, or that the
+    reading failed: the report's sensors read ±30 daN (§2.3) and the
+    emulator's ``saturation_rate`` draws such a value on one sensor of a
+    reading. It is never used as a force: that leg keeps its last good force
+    for this reading, and the reading counts neither as the start nor as the
+    confirmation of a change. A leg saturated on ``persist`` successive fresh
+    readings (a load beyond the range, not a bad reading: the convention of
+    the robot's own move guard), or saturated with no good value yet, is
+    :attr:`unknown`: its force is not known and the controller stops
+    (:attr:`~gauche_pin.control.command.Status.FORCE_SATURATED`). This holds
+    whatever ``threshold``.
+
+    **Glitches** (with a ``threshold``). The report finds that about 5 % of
+    readings are off by 20-30 counts and advises "two successive readings
+    checked for consistency". Each reading is checked against the last
+    accepted one: a leg whose count jumps by more than ``threshold`` counts
+    keeps its last accepted force for this reading, unless the jump persists
+    over ``persist`` successive unsaturated readings (a real change of force,
+    e.g. a first contact), which is then accepted.
+
+    A reading seen again (the same sample time ``t`` and forces: the link had
+    no newer one) gives the same answer and counts once; the same sample
+    converted with a new calibration table is a new reading.
 
     Args:
-        threshold: largest consistent change between two readings [counts].
-        persist: readings after which a change is believed.
+        threshold: largest consistent change between two readings [counts];
+            None holds the saturated readings only (no consistency check).
+        persist: readings after which a change is believed, and after which a
+            saturation is a load.
+
+    Attributes:
+        unknown: (6,) legs whose force was unknown on the last reading.
+        held: (6,) legs held on the last reading (saturated or rejected).
+        saturated_count: (6,) saturated readings held so far, per leg.
+        rejected_count: (6,) glitches rejected so far, per leg (saturated
+            readings not included).
     """
 
-    def __init__(self, threshold: int = 20, persist: int = 2) -> None:
+    def __init__(self, threshold: int | None = 20, persist: int = 2) -> None:
         self.threshold = threshold
         self.persist = persist
         self.reset()
 
     def reset(self) -> None:
+        """Forget the readings and the counts."""
         self.counts: np.ndarray | None = None
         self.forces: np.ndarray | None = None
         self.pending = np.zeros(6, dtype=int)
+        self._saturated_run = np.zeros(6, dtype=int)
+        self._valid = np.zeros(6, dtype=bool)
+        self._quiet = True  # nothing pending, no saturation running
+        self.unknown = _NONE_REJECTED
+        self.held = _NONE_REJECTED
+        self.saturated_count = np.zeros(6, dtype=int)
+        self.rejected_count = np.zeros(6, dtype=int)
+        self._t = math.nan
+        self._raw = b""
+        self._out: tuple[np.ndarray, np.ndarray] = (np.zeros(6), _NONE_REJECTED)
 
-    def filter(self, forces: np.ndarray, counts: np.ndarray, saturated: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray]:
-        """(forces to use [N], legs rejected this cycle)."""
-        if self.counts is None or self.forces is None:
-            self.counts, self.forces = counts.copy(), forces.copy()
-            return forces, np.zeros(6, dtype=bool)
-        jump = np.abs(counts - self.counts) > self.threshold
-        jump |= saturated
-        if not jump.any():  # the usual reading: all consistent
-            self.counts, self.forces = counts.copy(), forces.copy()
-            self.pending[:] = 0
-            return forces, _NONE_REJECTED
+    @property
+    def unknown_any(self) -> bool:
+        """Whether a leg's force was unknown on the last reading."""
+        return self.unknown is not _NONE_REJECTED
+
+    def filter(self, forces: np.ndarray, counts: np.ndarray, saturated: np.ndarray,
+               t: float = math.nan) -> tuple[np.ndarray, np.ndarray]:
+        """(forces to use [N], legs held this reading: saturated or rejected).
+
+        Args:
+            forces: (6,) the reading's leg forces [N].
+            counts: (6,) their ADC counts.
+            saturated: (6,) bool, the counts at an ADC limit.
+            t: the reading's sample time [s] (NaN: every call is a new reading).
+        """
+        raw = forces.tobytes()
+        if t == self._t and raw == self._raw:  # the same reading again (NaN ≠ NaN)
+            return self._out
+        self._t, self._raw = t, raw
+        # The usual reading: nothing saturated (a bytes comparison costs a
+        # tenth of ndarray.any() on six flags) and, with a threshold, every
+        # count within it of the last accepted one.
+        if self._quiet and self.counts is not None and saturated.tobytes() == _NO_FLAGS:
+            threshold = self.threshold
+            if threshold is None:
+                accept = True
+            else:
+                d = (counts - self.counts).tolist()
+                accept = max(d) <= threshold and min(d) >= -threshold
+            if accept:
+                self.counts, self.forces = counts.copy(), forces.copy()
+                self._out = out = (forces, _NONE_REJECTED)
+                self.unknown = self.held = _NONE_REJECTED
+                return out
+        self._out = out = self._slow(forces, counts, saturated)
+        return out
+
+    def _slow(self, forces: np.ndarray, counts: np.ndarray, saturated: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+        sat = np.asarray(saturated, dtype=bool)
+        if self.counts is None or self.forces is None:  # the first reading
+            self.counts = np.array(counts, dtype=np.int64)
+            self.forces = np.where(sat, math.nan, forces)
+            self._valid = ~sat
+        valid = self._valid
+        if self.threshold is None:
+            jump = np.zeros(6, dtype=bool)
+        else:
+            jump = (np.abs(counts - self.counts) > self.threshold) & valid & ~sat
         self.pending = np.where(jump, self.pending + 1, 0)
         rejected = jump & (self.pending < self.persist)
-        out = np.where(rejected, self.forces, forces)
-        accept = ~rejected
+        accept = ~sat & ~rejected
+        out = np.where(accept, forces, self.forces)
         self.counts = np.where(accept, counts, self.counts)
-        self.forces = np.where(accept, forces, self.forces)
+        self.forces = out.copy()
         self.pending = np.where(accept, 0, self.pending)
-        return out, rejected
+        self._saturated_run = np.where(sat, self._saturated_run + 1, 0)
+        unknown = sat & (~valid | (self._saturated_run >= self.persist))
+        self._valid = valid | accept
+        self.saturated_count += sat
+        self.rejected_count += rejected
+        held = sat | rejected
+        self._quiet = not (self.pending.any() or self._saturated_run.any())
+        self.unknown = unknown if unknown.any() else _NONE_REJECTED
+        self.held = held if held.any() else _NONE_REJECTED
+        return out, self.held
 
 
 def weight_wrench(pose: pin.SE3, mass: float, com: np.ndarray) -> np.ndarray:

@@ -6,7 +6,9 @@ Fig. 2.1:
 1. **ρ → X**: forward kinematics of the measured leg lengths, warm-started
    from the previous cycle ("module de cinématique directe");
 2. **f → F**: F = J⁻ᵗ·f, the wrench of the measured leg forces
-   ("inverse transposée de la matrice jacobienne");
+   ("inverse transposée de la matrice jacobienne"); a leg whose reading is
+   saturated, or a glitch with glitch rejection, keeps its last good force
+   (§2.4.1, :class:`~gauche_pin.control.estimation.GlitchFilter`);
 3. **F → F_c**: minus the weight of the moving mass (calibrated M, G,
    §2.4.2) and "corrected by an estimate of the friction force" with μ̂
    ("module de correction de force"); F_c is the force the robot exerts on

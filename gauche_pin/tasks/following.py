@@ -89,6 +89,8 @@ class FollowingTask(Task):
             "force_setpoint": c.force_setpoint, "speed": c.speed,
             "contact_threshold": c.contact_threshold, "duration": duration,
             "wall_time": wall, "stop": stop, "source": self.source,
+            "saturated_readings": controller.glitch_filter.saturated_count.tolist(),
+            "rejected_readings": controller.glitch_filter.rejected_count.tolist(),
             **self.metadata(robot)})
         stats = self.statistics(log)
         files = self.write(log, stats, out) if out is not None else ()
@@ -145,6 +147,10 @@ class FollowingTask(Task):
             key = f"band_{band['low_N']:g}_{band['high_N']:g}"
             lines.append(f"  contour length with the force in {band['low_N']:g}-"
                          f"{band['high_N']:g} N: {beside(key, band['percent'], '%')}")
+        held = s.get("n_held", 0)
+        if held:
+            lines.append(f"  left out of the force statistics: {held} samples with a held leg "
+                         f"force ({s.get('n_saturated', 0)} of them saturated counts)")
         return lines
 
     def report_figures(self) -> dict[str, float]:
@@ -162,6 +168,14 @@ def tool_on_object(tool_position: Any) -> Callable[[pin.SE3], np.ndarray]:
         return (pose.rotation.T @ (tool - pose.translation))[:2]
 
     return point
+
+
+_LEG_BITS = 2.0 ** np.arange(6)
+
+
+def _legs(mask: np.ndarray) -> float:
+    """A (6,) leg mask as the log's bitmask Σ 2^(i−1) over the legs i set."""
+    return float(_LEG_BITS @ mask) if np.count_nonzero(mask) else 0.0
 
 
 def follow(robot: Robot, controller: HybridForceController,
@@ -220,7 +234,7 @@ def follow(robot: Robot, controller: HybridForceController,
             *position.tolist(), *pin.log3(R).tolist(), *uv.tolist(), *f.tolist(), fu, fv,
             math.hypot(fu, fv), true_normal, true_friction,
             *reading.leg_lengths.tolist(), *reading.leg_forces.tolist(),
-            *command.rho_dot.tolist(), d.cycle_time])
+            *command.rho_dot.tolist(), d.cycle_time, _legs(d.glitches), _legs(d.saturated)])
         if viewer is not None:
             viewer.draw(pose, reading.leg_forces, f, uv if draw_trace else None)
         if command.status == Status.SEARCH_EXHAUSTED:

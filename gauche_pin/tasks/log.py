@@ -27,6 +27,10 @@ Columns of a contour or crank run (SI units; world axes unless said):
 ``f1..f6``        measured leg forces, tension positive [N]
 ``rhodot1..6``    ordered leg speeds [m/s]
 ``cycle``         controller cycle time [s]
+``held``          legs whose force reading the controller held at its last
+                  good value (a saturated count or a rejected glitch), as
+                  the bitmask Σ 2^(i−1) over those legs i (0: none)
+``saturated``     legs whose force count was at an ADC limit, same bitmask
 ================  ==========================================================
 
 Metadata keys written by the tasks: ``task`` (kind), ``name``, ``source``
@@ -35,9 +39,11 @@ emulator's ``preset``, ``seed`` and ``scene``, a remote robot's
 ``address``, ``mode``, ``server`` and measured ``link_latency_ms``),
 ``force_setpoint`` [N], ``speed`` [m/s], ``contact_threshold`` [N],
 ``duration`` [s] (robot time), ``wall_time`` [s], ``stop`` (why the run
-ended), and each task's own: a contour's ``object``, ``tool_position`` [m],
-``r_tool`` [m], ``tool_height`` [m]; a crank's ``centre`` [m] and
-``radius`` [m].
+ended), ``saturated_readings`` and ``rejected_readings`` (per leg, the
+force readings the controller held: saturated counts, rejected glitches),
+and each task's own: a contour's
+``object``, ``tool_position`` [m], ``r_tool`` [m], ``tool_height`` [m]; a
+crank's ``centre`` [m] and ``radius`` [m].
 """
 
 from __future__ import annotations
@@ -63,7 +69,7 @@ CONTOUR_COLUMNS: tuple[str, ...] = (
     "t", "mode", "status", "x", "y", "z", "rx", "ry", "rz", "u", "v", "fx", "fy", "fz",
     "fu", "fv", "force", "true_normal", "true_friction",
     *(f"rho{i}" for i in range(1, 7)), *(f"f{i}" for i in range(1, 7)),
-    *(f"rhodot{i}" for i in range(1, 7)), "cycle",
+    *(f"rhodot{i}" for i in range(1, 7)), "cycle", "held", "saturated",
 )
 """The columns of a contour or crank run, in file order."""
 

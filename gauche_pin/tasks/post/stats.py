@@ -24,6 +24,18 @@ Conventions:
   [N²] to compare in case the report meant those.
 * **Contact losses** are the transitions from a contact sample to a
   non-contact one.
+* **Held readings.** A sample whose force estimate used a held leg force
+  (the log's ``held`` column non-zero: a saturated count or a rejected
+  glitch, which the controller replaces by that leg's last good force,
+  :class:`~gauche_pin.control.estimation.GlitchFilter`) is not a
+  measurement: it is left out of every force statistic (the means, the
+  standard deviations, the contact count, the losses, which are counted
+  along the measured samples, and both sides of the band shares, whose
+  denominator is then the length the measured samples carry), and counted
+  in ``n_held`` (``n_saturated`` of them with a saturated count). Its
+  ``(u, v)`` still counts in the contour length: the pose comes from the
+  lengths. A log without the ``held`` column (an older run) has every
+  sample measured.
 """
 
 from __future__ import annotations
@@ -46,6 +58,7 @@ __all__ = [
     "contour_stats",
     "filtered_contour",
     "length_weights",
+    "measured_mask",
     "smooth_along_arc",
 ]
 
@@ -79,17 +92,22 @@ class ContourStats:
 
     Attributes:
         n_points: samples in the log.
-        n_contact: samples with ``force ≥ contact_threshold``.
-        n_losses: contact losses (contact sample followed by a non-contact one).
+        n_contact: measured samples with ``force ≥ contact_threshold``.
+        n_losses: contact losses (a measured contact sample followed by a
+            measured non-contact one).
         length: arc length of the traced contour ``(u, v)`` [m].
         setpoint: force set-point F_d [N].
         contact_threshold: the contact threshold [N].
-        mean_force, std_force: over all samples with a finite force [N].
-        mean_contact_force, std_contact_force: over the contact samples [N]
-            (NaN without contact).
+        mean_force, std_force: over all measured samples with a finite
+            force [N] (NaN without any).
+        mean_contact_force, std_contact_force: over the measured contact
+            samples [N] (NaN without contact).
         excess_percent: ``(mean_contact_force − F_d) / F_d · 100`` [%]
             (§2.5.1.1: 72 % on the serial link, 33 % on shared memory).
         bands: the share of the length in each force band.
+        n_held: samples left out of the force statistics because a leg's
+            force was held (see the module docstring).
+        n_saturated: those of them with a saturated force count.
     """
 
     n_points: int
@@ -104,6 +122,8 @@ class ContourStats:
     std_contact_force: float
     excess_percent: float
     bands: tuple[BandShare, ...]
+    n_held: int = 0
+    n_saturated: int = 0
 
     def band_percent(self, low: float, high: float) -> float:
         """The percentage of length in the band [low, high] [N] (one of :attr:`bands`).
@@ -124,6 +144,8 @@ class ContourStats:
             "n_points": self.n_points,
             "n_contact": self.n_contact,
             "n_losses": self.n_losses,
+            "n_held": self.n_held,
+            "n_saturated": self.n_saturated,
             "contour_length_m": _json(self.length),
             "force_setpoint_N": _json(self.setpoint),
             "contact_threshold_N": _json(self.contact_threshold),
@@ -166,6 +188,7 @@ def contour_stats(log: RunLog, setpoint: float | None = None,
     """
     points = _trace(log)
     force = _forces(log)
+    measured = measured_mask(log)
     fd = _metadata_value(log, "force_setpoint", setpoint, strictly_positive=True)
     threshold = _metadata_value(log, "contact_threshold", contact_threshold)
     if step is None:
@@ -173,19 +196,22 @@ def contour_stats(log: RunLog, setpoint: float | None = None,
     else:
         w = robust_length_weights(points, as_positive(step, "step", "m"))
     total = float(w.sum())
+    counted = float(w[measured].sum())  # the length the measured samples carry
     shares = []
     for lo, hi in bands:
         if not float(lo) < float(hi):
             raise ConfigurationError(f"force band ({lo:g}, {hi:g}) N: low must be below high",
                                      key="bands")
-        in_band = (force >= lo) & (force <= hi)  # NaN compares False
+        in_band = (force >= lo) & (force <= hi) & measured  # NaN compares False
         length = float(w[in_band].sum())
         shares.append(BandShare(float(lo), float(hi), length,
-                                100.0 * length / total if total > 0.0 else math.nan))
-    finite = force[np.isfinite(force)]
-    contact = force >= threshold
-    fc = force[contact]
+                                100.0 * length / counted if counted > 0.0 else math.nan))
+    f = force[measured]
+    finite = f[np.isfinite(f)]
+    contact = f >= threshold
+    fc = f[contact]
     mean_c = float(fc.mean()) if fc.size else math.nan
+    saturated = _leg_flags(log, "saturated")
     return ContourStats(
         n_points=len(force),
         n_contact=int(contact.sum()),
@@ -193,18 +219,37 @@ def contour_stats(log: RunLog, setpoint: float | None = None,
         length=total,
         setpoint=fd,
         contact_threshold=threshold,
-        mean_force=float(finite.mean()),
-        std_force=float(finite.std()),
+        mean_force=float(finite.mean()) if finite.size else math.nan,
+        std_force=float(finite.std()) if finite.size else math.nan,
         mean_contact_force=mean_c,
         std_contact_force=float(fc.std()) if fc.size else math.nan,
         excess_percent=100.0 * (mean_c - fd) / fd,
         bands=tuple(shares),
+        n_held=int((~measured).sum()),
+        n_saturated=int((saturated & ~measured).sum()),
     )
+
+
+def measured_mask(log: RunLog) -> np.ndarray:
+    """(n,) bool: the samples whose force is a measurement, no leg's force
+    held by the controller (the log's ``held`` column is 0; every sample of
+    a log without it). See the module docstring."""
+    return ~_leg_flags(log, "held")
+
+
+def _leg_flags(log: RunLog, name: str) -> np.ndarray:
+    """(n,) bool: the samples whose leg bitmask column ``name`` is non-zero
+    (none when the log has no such column)."""
+    if name not in log:
+        return np.zeros(len(log), dtype=bool)
+    return np.asarray(log[name] != 0.0)
 
 
 def contact_mask(log: RunLog, contact_threshold: float | None = None) -> np.ndarray:
     """(n,) bool: the samples with ``force ≥ contact_threshold`` [N] (default
-    the metadata's ``contact_threshold``)."""
+    the metadata's ``contact_threshold``), held or not: the contour's points
+    (their pose is measured); the force statistics keep the measured ones
+    (:func:`measured_mask`)."""
     threshold = _metadata_value(log, "contact_threshold", contact_threshold)
     return np.asarray(_forces(log) >= threshold)
 

@@ -34,19 +34,94 @@ from ..simulation.scene import ObjectScene, check_object
 from .base import TaskParams
 from .following import FollowingTask, tool_on_object
 from .hooks.linefit import LineFit
+from .post.report import ReportFigure, ReportRun
 
 __all__ = ["REPORT_FIGURES", "ContourParams", "ContourTask"]
 
-REPORT_FIGURES: dict[str, dict[str, float]] = {
-    "contactor_coil": {"band_2.5_7.5": 49.4, "band_4.5_5.5": 12.1, "mean_all": 5.64,
-                       "mean_contact": 6.68, "excess": 33.0},
-    "wooden_block": {"band_2.5_7.5": 70.0, "band_4.5_5.5": 26.0, "mean_all": 4.67,
-                     "mean_contact": 5.8},
-    "flat_spanner": {"mean_all": 6.41, "mean_contact": 7.62},
+_COIL_SERIAL_SPEED = ("La vitesse de déplacement sur le contour est de 0.03 cm/s et la force "
+                      "de consigne est 4.5N.")
+_COIL_SERIAL_ALL = "La moyenne des forces est de 5.54 N, avec un écart-type de 4.67 N^2 ."
+_COIL_SERIAL_CONTACT = "une moyenne de 7.74N et un écart-type de 4.12 N^2 ."
+_COIL_SHARED_SPEED = "Dans ce cas la vitesse est de 0.04cm/s, la force de consigne 5N."
+_COIL_SHARED_ALL = "La moyenne des forces est de 5.64 N, avec un écart-type de 3.96 N^2 ."
+_COIL_SHARED_CONTACT = ("Si on exclut les points où le contact a été perdu on obtient une moyenne "
+                        "de 6.68N et un écart-type de 3.68 N^2 .")
+_COIL_EXCESS = ("Ainsi l'écart entre la force moyenne lors du contact et la force de consigne "
+                "est de 33 % en place des 72 % dans le cas précédent.")
+_COIL_BANDS = ("Pour ce qui concerne la bobine 49.4% du contour est suivi avec une force "
+               "comprise entre 2.5N et 7.5N (figure 2.22) alors que 12.1% est suivie avec une "
+               "force comprise entre 4.5N et 5.5N.")
+_WOOD_LINK = "Nous présentons ici seulement les résultats avec la liaison bus à bus."
+_WOOD_SPEED = "La force de consigne est 5N, la vitesse sur le contour de 0.04cm/s."
+_SPANNER_LINK = "Nous présentons ici seulement les résultats avec la liaison série."
+_SPANNER_SPEED = _SPANNER_LINK + " " + _WOOD_SPEED
+_WOOD_SPEED = _WOOD_LINK + " " + _WOOD_SPEED
+_COIL_SERIAL_LINK = ("La figure 2.16 montre le contour obtenu lorsque le mode de communication "
+                     "entre le SUN et le contrôleur est la liaison série.")
+_COIL_SHARED_LINK = "Examinons maintenant le résultat obtenue en utilisant la liaison bus à bus."
+_WOOD_ALL = ("La moyenne de la force en prenant en compte tous les points vaut 4.67N avec un "
+             "écart-type de $2.5 N^2$.")
+_WOOD_CONTACT = ("Si l'on tient compte seulement des points de contact on obtient 5.8N avec un "
+                 "écart-type de $1.71 N^2$.")
+_WOOD_BANDS = ("Dans le cas de nos expériences on obtient que pour la pièce en bois 70 % du "
+               "contour est suivi avec une force comprise entre 2.5N et 7.5N (figure 2.26) "
+               "alors que 26% du contour est suivi avec une force comprise entre 4.5N et 5.5N.")
+_SPANNER_ALL = ("La moyenne de la force en prenant en compte tous les points vaut 6.41N avec un "
+                "écart-type de $3.7 N^2$.")
+_SPANNER_CONTACT = ("Si l'on tient compte seulement des points de contact on obtient 7.62N avec "
+                    "un écart-type de $3.13 N^2$.")
+_F = ReportFigure
+
+REPORT_FIGURES: dict[str, tuple[ReportRun, ...]] = {
+    "contactor_coil": (
+        ReportRun("2.5.1.1", "serial_link", _COIL_SERIAL_LINK, (
+            _F("setpoint", 4.5, "N", _COIL_SERIAL_SPEED),
+            _F("speed", 0.03, "cm/s", _COIL_SERIAL_SPEED),
+            _F("mean_all", 5.54, "N", _COIL_SERIAL_ALL),
+            _F("std_all", 4.67, "N^2", _COIL_SERIAL_ALL),
+            _F("mean_contact", 7.74, "N", _COIL_SERIAL_CONTACT),
+            _F("std_contact", 4.12, "N^2", _COIL_SERIAL_CONTACT),
+            _F("excess", 72.0, "%", _COIL_EXCESS))),
+        ReportRun("2.5.1.1", "shared_memory", _COIL_SHARED_LINK, (
+            _F("setpoint", 5.0, "N", _COIL_SHARED_SPEED),
+            _F("speed", 0.04, "cm/s", _COIL_SHARED_SPEED),
+            _F("mean_all", 5.64, "N", _COIL_SHARED_ALL),
+            _F("std_all", 3.96, "N^2", _COIL_SHARED_ALL),
+            _F("mean_contact", 6.68, "N", _COIL_SHARED_CONTACT),
+            _F("std_contact", 3.68, "N^2", _COIL_SHARED_CONTACT),
+            _F("excess", 33.0, "%", _COIL_EXCESS),
+            _F("band_2.5_7.5", 49.4, "%", _COIL_BANDS),
+            _F("band_4.5_5.5", 12.1, "%", _COIL_BANDS)),
+            note="the report does not say which link its coil's band shares are of; they "
+                 "follow its bus-to-bus run (Figs 2.19-2.21)"),
+    ),
+    "wooden_block": (
+        ReportRun("2.5.1.2", "shared_memory", _WOOD_LINK, (
+            _F("setpoint", 5.0, "N", _WOOD_SPEED),
+            _F("speed", 0.04, "cm/s", _WOOD_SPEED),
+            _F("mean_all", 4.67, "N", _WOOD_ALL),
+            _F("std_all", 2.5, "N^2", _WOOD_ALL),
+            _F("mean_contact", 5.8, "N", _WOOD_CONTACT),
+            _F("std_contact", 1.71, "N^2", _WOOD_CONTACT),
+            _F("band_2.5_7.5", 70.0, "%", _WOOD_BANDS),
+            _F("band_4.5_5.5", 26.0, "%", _WOOD_BANDS))),
+    ),
+    "flat_spanner": (
+        ReportRun("2.5.1.3", "serial_link", _SPANNER_LINK, (
+            _F("setpoint", 5.0, "N", _SPANNER_SPEED),
+            _F("speed", 0.04, "cm/s", _SPANNER_SPEED),
+            _F("mean_all", 6.41, "N", _SPANNER_ALL),
+            _F("std_all", 3.7, "N^2", _SPANNER_ALL),
+            _F("mean_contact", 7.62, "N", _SPANNER_CONTACT),
+            _F("std_contact", 3.13, "N^2", _SPANNER_CONTACT))),
+    ),
 }
-"""The report's statistics (§2.5.1): the coil on the bus-to-bus link (the
-serial link gave 5.54 N, 7.74 N and a 72 % excess at F_d = 4.5 N), the wood
-on the bus-to-bus link, the spanner on the serial link."""
+"""The report's statistics of its contour runs (§2.5.1), by object, one
+:class:`~gauche_pin.tasks.post.report.ReportRun` per link it ran on: the
+coil on both links (§2.5.1.1: the serial link at F_d 4.5 N and 0.03 cm/s,
+the bus-to-bus link at 5 N and 0.04 cm/s), the wood on the bus-to-bus link
+only (§2.5.1.2), the spanner on the serial link only (§2.5.1.3). Each number
+carries the report's sentence it is printed in."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -136,5 +211,7 @@ class ContourTask(FollowingTask):
         return {"object": p.object, "tool_position": self.tool_position(robot).tolist(),
                 "r_tool": p.r_tool, "tool_height": p.tool_height}
 
-    def report_figures(self) -> dict[str, float]:
-        return REPORT_FIGURES.get(self.params.object, {})
+    def report_runs(self) -> tuple[ReportRun, ...]:
+        """The report's runs of this task's object (:data:`REPORT_FIGURES`)."""
+        return REPORT_FIGURES.get(self.params.object, ())
+

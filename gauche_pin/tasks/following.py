@@ -33,6 +33,7 @@ from ..hardware.truth import SupportsTruth
 from .base import Progress, Task, TaskResult, wall_clock
 from .hooks.recovery import ContactRecovery
 from .log import CONTOUR_COLUMNS, MODE_CODES, RunLog
+from .post.report import ReportRun
 
 __all__ = ["TRACE_STEP", "FollowingTask", "follow", "tool_on_object"]
 
@@ -87,7 +88,8 @@ class FollowingTask(Task):
         log.metadata.update({
             "task": self.kind, "name": self.name, "robot": robot.describe(),
             "force_setpoint": c.force_setpoint, "speed": c.speed,
-            "contact_threshold": c.contact_threshold, "duration": duration,
+            "contact_threshold": c.contact_threshold, "link_period": robot.link_period,
+            "duration": duration,
             "wall_time": wall, "stop": stop, "source": self.source,
             "saturated_readings": controller.glitch_filter.saturated_count.tolist(),
             "rejected_readings": controller.glitch_filter.rejected_count.tolist(),
@@ -123,25 +125,40 @@ class FollowingTask(Task):
         return tuple(files)
 
     def details(self, result: TaskResult) -> list[str]:
-        """The force statistics of §2.5.1, beside the report's."""
+        """The force statistics of §2.5.1, beside the report's on the same
+        link (:meth:`report_runs`), and the readings left out of them."""
         s = result.stats
         if "mean_force_N" not in s:
             return []
-        report = self.report_figures()
+        from .post.report import LINK_WORDS, link_of
 
-        def beside(key: str, value: float, unit: str) -> str:
-            ref = report.get(key)
-            return f"{value:.2f} {unit}" + (f"  (report: {ref} {unit})" if ref is not None else "")
+        metadata = result.log.metadata
+        link = link_of(metadata)
+        runs = self.report_runs()
+        report = next((r for r in runs if r.link == link), None)
+        lines = [f"  contour length followed: {1e3 * s['contour_length_m']:.1f} mm, "
+                 f"{s['n_losses']} contact losses"]
+        if report is not None:
+            lines.append(f"  the report's figures: {report.conditions()}"
+                         + _differs(report, metadata) + (f" ({report.note})" if report.note
+                                                         else ""))
+        elif runs:
+            where = "; ".join(f"§{r.section}, {LINK_WORDS[r.link]}" for r in runs)
+            lines.append(f"  the report's figures are for another link ({where}): none "
+                         "beside this run's")
 
-        lines = [
-            f"  contour length followed: {1e3 * s['contour_length_m']:.1f} mm, "
-            f"{s['n_losses']} contact losses",
+        def beside(key: str, value: float | None, unit: str) -> str:
+            ours = "n/a" if value is None else f"{value:.2f} {unit}"
+            ref = None if report is None else report.get(key)
+            return ours + (f" (report: {ref.text})" if ref is not None else "")
+
+        lines += [
             f"  force, all points: mean {beside('mean_all', s['mean_force_N'], 'N')}, "
-            f"std {s['std_force_N']:.2f} N",
+            f"std {beside('std_all', s['std_force_N'], 'N')}",
             "  force, contact points: mean "
             f"{beside('mean_contact', s['mean_contact_force_N'], 'N')}, "
-            f"std {s['std_contact_force_N']:.2f} N",
-            f"  mean contact force above the set-point: "
+            f"std {beside('std_contact', s['std_contact_force_N'], 'N')}",
+            "  mean contact force above the set-point: "
             f"{beside('excess', s['contact_force_excess_percent'], '%')}"]
         for band in s["bands"]:
             key = f"band_{band['low_N']:g}_{band['high_N']:g}"
@@ -153,10 +170,21 @@ class FollowingTask(Task):
                          f"force ({s.get('n_saturated', 0)} of them saturated counts)")
         return lines
 
-    def report_figures(self) -> dict[str, float]:
-        """The report's own statistics of this experiment, by key
-        (``"mean_all"``, ``"band_2.5_7.5"``, ...), to print beside ours."""
-        return {}
+    def report_runs(self) -> tuple[ReportRun, ...]:
+        """The report's own runs of this experiment, one per link, whose
+        statistics the summary prints beside a run's on the same link."""
+        return ()
+
+
+def _differs(report: ReportRun, metadata: dict[str, Any]) -> str:
+    """``"; this run F_d 5 N, V_d 0.04 cm/s"`` when the run's set-point [N]
+    or speed [m/s] is not the report's, else ``""``."""
+    fd, vd = metadata.get("force_setpoint"), metadata.get("speed")
+    if not isinstance(fd, int | float) or not isinstance(vd, int | float):
+        return ""
+    if math.isclose(fd, report.setpoint) and math.isclose(vd, report.speed):
+        return ""
+    return f"; this run F_d {fd:g} N, V_d {vd * 1e2:g} cm/s"
 
 
 def tool_on_object(tool_position: Any) -> Callable[[pin.SE3], np.ndarray]:

@@ -38,10 +38,10 @@ Metadata keys written by the tasks: ``task`` (kind), ``name``, ``source``
 emulator's ``preset``, ``seed`` and ``scene``, a remote robot's
 ``address``, ``mode``, ``server`` and measured ``link_latency_ms``),
 ``force_setpoint`` [N], ``speed`` [m/s], ``contact_threshold`` [N],
-``duration`` [s] (robot time), ``wall_time`` [s], ``stop`` (why the run
-ended), ``saturated_readings`` and ``rejected_readings`` (per leg, the
-force readings the controller held: saturated counts, rejected glitches),
-and each task's own: a contour's
+``link_period`` [s] (the robot's), ``duration`` [s] (robot time),
+``wall_time`` [s], ``stop`` (why the run ended), ``saturated_readings``
+and ``rejected_readings`` (per leg, the force readings the controller held:
+saturated counts, rejected glitches), and each task's own: a contour's
 ``object``, ``tool_position`` [m], ``r_tool`` [m], ``tool_height`` [m]; a
 crank's ``centre`` [m] and ``radius`` [m].
 """

@@ -20,6 +20,7 @@ from typing import Any, Protocol
 
 __all__ = [
     "ConfigurationError",
+    "ContactNotFoundError",
     "ConvergenceError",
     "ForwardKinematicsError",
     "GauchePinError",
@@ -341,6 +342,35 @@ class UnsafeMoveError(GauchePinError, RuntimeError):
 
     def __init__(self, message: str, reason: str, value: Any = None, limit: Any = None) -> None:
         GauchePinError.__init__(self, message, reason=reason, value=value, limit=limit)
+
+
+class ContactNotFoundError(GauchePinError, RuntimeError):
+    """A force-following run never made the contact it needs: its contact
+    search went the whole guard distance without the force reaching the
+    contact threshold, or the run stopped before enough contact to analyse.
+
+    Attributes:
+        reason: why the run ended (``"search exhausted"``, ``"time limit"``, ...).
+        searched: distance the search went [m].
+        search_distance: the search's guard distance [m].
+        keys: the task file's keys to change (``"task.start"``, ...).
+        source: the task file, or None for a task built in Python.
+        log: the run's log (a :class:`~gauche_pin.tasks.log.RunLog`), or None.
+    """
+
+    reason: str
+    searched: float
+    search_distance: float
+    keys: tuple[str, ...]
+    source: str | None
+    log: Any
+
+    def __init__(self, message: str, reason: str, searched: float, search_distance: float,
+                 keys: tuple[str, ...] = (), source: str | None = None, log: Any = None) -> None:
+        where = f"{source}: " if source is not None else ""
+        GauchePinError.__init__(self, where + message, reason=reason, searched=searched,
+                                search_distance=search_distance, keys=tuple(keys),
+                                source=source, log=log)
 
 
 # -- numerical failures ----------------------------------------------------------------

@@ -384,6 +384,8 @@ SAMPLES: dict[str, tuple[Any, ...]] = {
     "ProtocolError": ("truncated", "12 of 20 bytes"),
     "SubspaceError": (3, 2, 1e-9),
     "OutputPathError": ("runs/wood", "already holds 7 entries"),
+    "ContactNotFoundError": ("no contact", "search exhausted", 0.01, 0.01,
+                             ("task.start", "controller.search_distance"), "wood.toml"),
 }
 
 

@@ -31,6 +31,7 @@ from gauche_pin.cli import main
 from gauche_pin.control import JointPositionController
 from gauche_pin.errors import (
     ConfigurationError,
+    ContactNotFoundError,
     LinkError,
     LinkTimeoutError,
     ProtocolError,
@@ -438,8 +439,11 @@ def test_a_server_may_withhold_the_truth():
             robot.true_force_calibration  # noqa: B018
         with pytest.raises(ConfigurationError, match="exact"):
             load_task(CONTOUR).prepare(robot)
-        result = load_task(CONTOUR).replace(calibration="none", max_time=0.5).run(robot=robot)
-        assert np.isnan(result.log.columns["true_normal"]).all()
+        # 0.5 s ends before the first contact: the run refuses to analyse
+        # it, and carries its log.
+        with pytest.raises(ContactNotFoundError) as info:
+            load_task(CONTOUR).replace(calibration="none", max_time=0.5).run(robot=robot)
+        assert np.isnan(info.value.log.columns["true_normal"]).all()
 
 
 # -- lock-step determinism -----------------------------------------------------------------

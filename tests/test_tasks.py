@@ -295,6 +295,66 @@ def test_saturated_readings_never_reach_the_logged_contact_force():
     assert result.stats["n_held"] >= result.stats["n_saturated"]
 
 
+def _far_from_the_wood(folder: Path) -> Path:
+    """The wood's task file with the tool's start 0.5 m from the block."""
+    text = (ROOT / "controllers" / "contour_wood.toml").read_text(encoding="utf-8")
+    assert "start = [0.0, -0.0225]" in text
+    path = folder / "far.toml"
+    path.write_text(text.replace("start = [0.0, -0.0225]", "start = [0.0, 0.5]"),
+                    encoding="utf-8")
+    return path
+
+
+def test_a_search_that_never_touches_the_object_says_so_and_what_to_change(tmp_path):
+    """A contour search with ``start = [0.0, 0.5]`` used to fail on the
+    filtered contour's "0 contact samples" about contact_threshold, naming no
+    file; the real cause was only in run.json. The run raises a typed error
+    that names the search, the distance searched, the keys and the file, and
+    carries the run's log."""
+    path = _far_from_the_wood(tmp_path)
+    task = load_task(path)
+    with pytest.raises(gp.errors.ContactNotFoundError) as info:
+        task.run(out=tmp_path / "out")
+    e = info.value
+    assert isinstance(e, GauchePinError) and isinstance(e, RuntimeError)
+    assert e.reason == "search exhausted" and e.source == str(path)
+    assert e.searched == pytest.approx(0.01, abs=1e-3) and e.search_distance == 0.01
+    assert e.keys == ("task.start", "controller.search_velocity", "controller.search_distance")
+    assert e.log.metadata["stop"].startswith("search exhausted") and len(e.log) > 10
+    message = str(e)
+    for words in (str(path), "search exhausted", "went 10.0 mm", "search_distance 10.0 mm",
+                  "misses the wooden_block", *e.keys):
+        assert words in message, message
+    assert "filtered contour" not in message
+
+
+def test_gauche_pin_run_says_when_the_search_finds_no_contact(tmp_path):
+    path = _far_from_the_wood(tmp_path)
+    proc = subprocess.run([sys.executable, "-m", "gauche_pin.cli", "run", str(path), "--quiet",
+                           "--out", str(tmp_path / "out")],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2, proc.stderr
+    err = proc.stderr.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    for words in ("ContactNotFoundError", str(path), "search exhausted", "went 10.0 mm",
+                  "task.start", "controller.search_velocity", "controller.search_distance"):
+        assert words in err, err
+    assert "filtered contour" not in err
+
+
+def test_a_run_that_ends_before_its_first_contact_says_so():
+    """The sibling: the time limit before the search reaches the block."""
+    task = load_task(ROOT / "controllers" / "contour_wood.toml").replace(max_time=0.5)
+    with pytest.raises(gp.errors.ContactNotFoundError) as info:
+        task.run()
+    e = info.value
+    assert e.reason == "time limit" and e.searched < e.search_distance
+    message = str(e)
+    for words in ("time limit", "max_time 0.5 s", "before any contact", "raise task.max_time",
+                  "the wooden_block is 0.5 mm from start", "contour_wood.toml"):
+        assert words in message, message
+
+
 def test_the_contour_length_is_measured_above_the_estimate_jitter():
     assert TRACE_STEP == pytest.approx(5e-4)
     stats = contour_stats(RunLog.from_rows(

@@ -34,6 +34,7 @@ from ..simulation.scene import ObjectScene, check_object
 from .base import TaskParams
 from .following import FollowingTask, tool_on_object
 from .hooks.linefit import LineFit
+from .log import RunLog
 from .post.report import ReportFigure, ReportRun
 
 __all__ = ["REPORT_FIGURES", "ContourParams", "ContourTask"]
@@ -211,7 +212,36 @@ class ContourTask(FollowingTask):
         return {"object": p.object, "tool_position": self.tool_position(robot).tolist(),
                 "r_tool": p.r_tool, "tool_height": p.tool_height}
 
+    search_keys = ("task.start", "controller.search_velocity", "controller.search_distance")
+
+    def search_hint(self, log: RunLog, controller: HybridForceController) -> str:
+        """Where the search's line from ``start`` meets the object, if it does
+        (the tool moves by −Rᵀ·v in the object's frame while the platform
+        moves at the search velocity v)."""
+        p = self.params
+        v = np.asarray(controller.search_velocity, dtype=float)
+        speed = float(np.linalg.norm(v))
+        if speed == 0.0:
+            return ""
+        d = -(controller.pose_estimator.pose.rotation.T @ v)[:2] / speed
+        norm = float(np.linalg.norm(d))
+        outline = OUTLINES[p.object]()
+        if norm < 1e-9:
+            return f"the search velocity does not move the tool in the {p.object}'s plane"
+        s = np.arange(0.0, _HINT_REACH, _HINT_STEP)
+        gap = outline.signed_distance(np.asarray(p.start) + s[:, None] * (d / norm))[0] - p.r_tool
+        hit = np.flatnonzero(gap <= 0.0)
+        if hit.size:
+            return (f"the {p.object} is {1e3 * s[hit[0]]:.1f} mm from start {list(p.start)} m "
+                    f"along the search ({s[hit[0]] / speed:.1f} s at its speed)")
+        return (f"the search's line from start {list(p.start)} m misses the {p.object} (it "
+                f"passes {1e3 * float(gap.min()):.1f} mm from it at the nearest within "
+                f"{_HINT_REACH:g} m)")
+
     def report_runs(self) -> tuple[ReportRun, ...]:
         """The report's runs of this task's object (:data:`REPORT_FIGURES`)."""
         return REPORT_FIGURES.get(self.params.object, ())
 
+
+_HINT_REACH = 1.0  # [m] how far along its line a failed search is looked along
+_HINT_STEP = 2.5e-4  # [m]

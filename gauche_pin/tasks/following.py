@@ -27,7 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..control import HybridForceController, Mode, Status
-from ..errors import ConfigurationError
+from ..errors import ConfigurationError, ContactNotFoundError
 from ..hardware.interface import Robot
 from ..hardware.truth import SupportsTruth
 from .base import Progress, Task, TaskResult, wall_clock
@@ -94,6 +94,7 @@ class FollowingTask(Task):
             "saturated_readings": controller.glitch_filter.saturated_count.tolist(),
             "rejected_readings": controller.glitch_filter.rejected_count.tolist(),
             **self.metadata(robot)})
+        self.check_contact(log, stop, controller)
         stats = self.statistics(log)
         files = self.write(log, stats, out) if out is not None else ()
         return TaskResult(log, stats, files, stop, duration, wall)
@@ -101,6 +102,65 @@ class FollowingTask(Task):
     def metadata(self, robot: Robot) -> dict[str, Any]:
         """The task's own metadata of a run (beside the common keys)."""
         return {}
+
+    min_contact_samples: int = 2
+    """Contact samples a run needs for its statistics and figures."""
+
+    search_keys: tuple[str, ...] = ("controller.search_velocity", "controller.search_distance")
+    """The task file's keys that aim the first contact's search."""
+
+    def check_contact(self, log: RunLog, stop: str, controller: HybridForceController) -> None:
+        """Refuse a run that made too little contact to analyse, saying what
+        happened and what to change (a search that never touched the object
+        has no force statistics, and no figure to draw).
+
+        A run with a contact gets its statistics, whatever the stop.
+
+        Raises:
+            ContactNotFoundError: fewer than :attr:`min_contact_samples`
+                samples in contact (``force ≥ contact_threshold`` and the
+                controller in contact mode); ``log`` on it is the run's.
+        """
+        from .post.stats import contact_mask
+
+        n = min(int(contact_mask(log).sum()), int((log["mode"] == MODE_CODES["contact"]).sum()))
+        if n >= self.min_contact_samples:
+            return
+        c = controller.params
+        origin = controller.search_origin
+        searched = 0.0 if origin is None else float(
+            np.linalg.norm(controller.pose_estimator.pose.translation - origin))
+        velocity = [float(f"{x:.6g}") for x in controller.search_velocity]
+        keys = self.search_keys
+        where = self.source if self.source is not None else "the task's parameters"
+        change = f"change {', '.join(keys[:-1])} or {keys[-1]} in {where}"
+        along = f"along search_velocity {velocity} m/s"
+        if stop.startswith("search exhausted"):
+            reason = "search exhausted"
+            what = (f"no contact: the contact search went {1e3 * searched:.1f} mm {along}, its "
+                    f"whole search_distance {1e3 * controller.search_distance:.1f} mm, without "
+                    f"the contact force reaching contact_threshold {c.contact_threshold:g} N "
+                    "(search exhausted)")
+        elif n == 0:
+            reason = stop
+            what = (f"no contact: the run reached its {stop} (max_time {self.params.max_time:g} "
+                    f"s) {1e3 * searched:.1f} mm into the contact search (search_distance "
+                    f"{1e3 * controller.search_distance:.1f} mm {along}), before any contact")
+            change = f"raise task.max_time, or {change}"
+        else:
+            reason = stop
+            what = (f"{n} contact sample(s) when the run stopped on its {stop}: too few for "
+                    f"the statistics and figures (at least {self.min_contact_samples})")
+            change = f"raise task.max_time or task.stop_distance, or {change}"
+        hint = self.search_hint(log, controller)
+        raise ContactNotFoundError(f"{what}; {hint + '; ' if hint else ''}{change}", reason,
+                                   searched, controller.search_distance, keys, self.source,
+                                   log)
+
+    def search_hint(self, log: RunLog, controller: HybridForceController) -> str:
+        """Where the search went wrong, in words, for :meth:`check_contact`
+        (empty when the task cannot say)."""
+        return ""
 
     def statistics(self, log: RunLog) -> dict[str, Any]:
         """The report's statistics of the run (§2.5.1)."""

@@ -20,6 +20,7 @@ import json
 from gauche_pin.errors import OutputPathError
 from gauche_pin.tasks import load_task
 from gauche_pin.tasks.base import run_folder
+from gauche_pin.tasks.contour import REPORT_FIGURES
 
 
 def main() -> None:
@@ -39,8 +40,10 @@ def main() -> None:
     wood = load_task("contour_wood").replace(**distance)
     result = wood.run(out=out / "wood", overwrite=args.overwrite)
     band = result.stats["bands"][0]["percent"]
+    report = REPORT_FIGURES["wooden_block"][0].get("band_2.5_7.5")
     print(f"wood ({wood.params.preset}): {band:.1f} % of the contour in 2.5-7.5 N "
-          f"(report 70 %), {result.sim_time:.0f} s simulated in {result.wall_time:.1f} s")
+          f"(report {report.text if report else '-'}), {result.sim_time:.0f} s simulated in "
+          f"{result.wall_time:.1f} s")
 
     coil = load_task("contour_coil").replace(**distance)
     comparison = {}
@@ -54,10 +57,9 @@ def main() -> None:
             "percent_2.5_7.5_N": s["bands"][0]["percent"],
             "percent_4.5_5.5_N": s["bands"][1]["percent"],
             "sim_time_s": run.sim_time, "wall_time_s": run.wall_time}
-    comparison["report"] = {"serial_link": {"contact_force_excess_percent": 72.0},
-                            "shared_memory": {"contact_force_excess_percent": 33.0,
-                                              "percent_2.5_7.5_N": 49.4,
-                                              "percent_4.5_5.5_N": 12.1}}
+    # The report's own figures of the coil on each link (§2.5.1.1), with their sentences.
+    comparison["report"] = {run.link: {f.key: f.value for f in run.figures}
+                            for run in REPORT_FIGURES["contactor_coil"]}
     (out / "link_comparison.json").write_text(json.dumps(comparison, indent=2) + "\n",
                                               encoding="utf-8")
     print(f"{'coil':14s} {'excess %':>9s} {'2.5-7.5 N %':>12s} {'4.5-5.5 N %':>12s}")

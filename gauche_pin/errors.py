@@ -21,6 +21,7 @@ from typing import Any, Protocol
 __all__ = [
     "AssemblyModeError",
     "ConfigurationError",
+    "ContactNotFoundError",
     "ConvergenceError",
     "ForwardKinematicsError",
     "GauchePinError",
@@ -409,6 +410,35 @@ def _bytes(n: float) -> str:
         if n >= scale:
             return f"{n / scale:.3g} {unit}"
     return f"{n:.0f} B"
+
+
+class ContactNotFoundError(GauchePinError, RuntimeError):
+    """A force-following run never made the contact it needs: its contact
+    search went the whole guard distance without the force reaching the
+    contact threshold, or the run stopped before enough contact to analyse.
+
+    Attributes:
+        reason: why the run ended (``"search exhausted"``, ``"time limit"``, ...).
+        searched: distance the search went [m].
+        search_distance: the search's guard distance [m].
+        keys: the task file's keys to change (``"task.start"``, ...).
+        source: the task file, or None for a task built in Python.
+        log: the run's log (a :class:`~gauche_pin.tasks.log.RunLog`), or None.
+    """
+
+    reason: str
+    searched: float
+    search_distance: float
+    keys: tuple[str, ...]
+    source: str | None
+    log: Any
+
+    def __init__(self, message: str, reason: str, searched: float, search_distance: float,
+                 keys: tuple[str, ...] = (), source: str | None = None, log: Any = None) -> None:
+        where = f"{source}: " if source is not None else ""
+        GauchePinError.__init__(self, where + message, reason=reason, searched=searched,
+                                search_distance=search_distance, keys=tuple(keys),
+                                source=source, log=log)
 
 
 # -- numerical failures ----------------------------------------------------------------

@@ -387,6 +387,8 @@ SAMPLES: dict[str, tuple[Any, ...]] = {
     "AssemblyModeError": ("the guess", "below_base", "legs 1-6 point down", (1, 2, 3, 4, 5, 6)),
     "MemoryLimitError": ("an atlas of 5000 × 5000 poses", 1.2e10, 6e9, "half the available "
                          "memory"),
+    "ContactNotFoundError": ("no contact", "search exhausted", 0.01, 0.01,
+                             ("task.start", "controller.search_distance"), "wood.toml"),
 }
 
 

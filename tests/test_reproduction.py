@@ -378,8 +378,8 @@ def test_atlas_needs_overwrite_for_a_folder_with_files(
     (out / "notes.txt").write_text("mine", encoding="utf-8")
     assert main(["atlas", "K_zz", "--n", "4", "--out", str(out)]) == 2
     message = json.loads(capsys.readouterr().err)["message"]
-    assert message == (f"{out}: the atlas folder already holds 1 entries (notes.txt); pass "
-                       "--overwrite (overwrite=True) to write into it, or choose another folder")
+    assert message.startswith(f"{out}: the atlas folder already holds 1 entry (notes.txt)")
+    assert "--overwrite" in message and "\n" not in message
     assert sorted(e.name for e in out.iterdir()) == ["notes.txt"]
     assert main(["atlas", "K_zz", "--n", "4", "--out", str(out), "--overwrite"]) == 0
     capsys.readouterr()

@@ -36,50 +36,115 @@ from .base import TaskParams
 from .following import FollowingTask, tool_on_object
 from .hooks.linefit import LineFit
 from .log import RunLog
+from .post.report import ReportFigure, ReportRun, link_of
 
-__all__ = ["REPORT_FIGURES", "REPORT_FIGURE_NUMBERS", "ContourParams", "ContourTask",
-           "report_figure_numbers"]
+__all__ = ["REPORT_FIGURES", "ContourParams", "ContourTask", "report_figure_numbers"]
 
-REPORT_FIGURES: dict[str, dict[str, float]] = {
-    "contactor_coil": {"band_2.5_7.5": 49.4, "band_4.5_5.5": 12.1, "mean_all": 5.64,
-                       "mean_contact": 6.68, "excess": 33.0},
-    "wooden_block": {"band_2.5_7.5": 70.0, "band_4.5_5.5": 26.0, "mean_all": 4.67,
-                     "mean_contact": 5.8},
-    "flat_spanner": {"mean_all": 6.41, "mean_contact": 7.62},
+_COIL_SERIAL_SPEED = ("La vitesse de déplacement sur le contour est de 0.03 cm/s et la force "
+                      "de consigne est 4.5N.")
+_COIL_SERIAL_ALL = "La moyenne des forces est de 5.54 N, avec un écart-type de 4.67 N^2 ."
+_COIL_SERIAL_CONTACT = "une moyenne de 7.74N et un écart-type de 4.12 N^2 ."
+_COIL_SHARED_SPEED = "Dans ce cas la vitesse est de 0.04cm/s, la force de consigne 5N."
+_COIL_SHARED_ALL = "La moyenne des forces est de 5.64 N, avec un écart-type de 3.96 N^2 ."
+_COIL_SHARED_CONTACT = ("Si on exclut les points où le contact a été perdu on obtient une moyenne "
+                        "de 6.68N et un écart-type de 3.68 N^2 .")
+_COIL_EXCESS = ("Ainsi l'écart entre la force moyenne lors du contact et la force de consigne "
+                "est de 33 % en place des 72 % dans le cas précédent.")
+_COIL_BANDS = ("Pour ce qui concerne la bobine 49.4% du contour est suivi avec une force "
+               "comprise entre 2.5N et 7.5N (figure 2.22) alors que 12.1% est suivie avec une "
+               "force comprise entre 4.5N et 5.5N.")
+_WOOD_LINK = "Nous présentons ici seulement les résultats avec la liaison bus à bus."
+_WOOD_SPEED = "La force de consigne est 5N, la vitesse sur le contour de 0.04cm/s."
+_SPANNER_LINK = "Nous présentons ici seulement les résultats avec la liaison série."
+_SPANNER_SPEED = _SPANNER_LINK + " " + _WOOD_SPEED
+_WOOD_SPEED = _WOOD_LINK + " " + _WOOD_SPEED
+_COIL_SERIAL_LINK = ("La figure 2.16 montre le contour obtenu lorsque le mode de communication "
+                     "entre le SUN et le contrôleur est la liaison série.")
+_COIL_SHARED_LINK = "Examinons maintenant le résultat obtenue en utilisant la liaison bus à bus."
+_WOOD_ALL = ("La moyenne de la force en prenant en compte tous les points vaut 4.67N avec un "
+             "écart-type de $2.5 N^2$.")
+_WOOD_CONTACT = ("Si l'on tient compte seulement des points de contact on obtient 5.8N avec un "
+                 "écart-type de $1.71 N^2$.")
+_WOOD_BANDS = ("Dans le cas de nos expériences on obtient que pour la pièce en bois 70 % du "
+               "contour est suivi avec une force comprise entre 2.5N et 7.5N (figure 2.26) "
+               "alors que 26% du contour est suivi avec une force comprise entre 4.5N et 5.5N.")
+_SPANNER_ALL = ("La moyenne de la force en prenant en compte tous les points vaut 6.41N avec un "
+                "écart-type de $3.7 N^2$.")
+_SPANNER_CONTACT = ("Si l'on tient compte seulement des points de contact on obtient 7.62N avec "
+                    "un écart-type de $3.13 N^2$.")
+_F = ReportFigure
+
+REPORT_FIGURES: dict[str, tuple[ReportRun, ...]] = {
+    "contactor_coil": (
+        ReportRun("2.5.1.1", "serial_link", _COIL_SERIAL_LINK, (
+            _F("setpoint", 4.5, "N", _COIL_SERIAL_SPEED),
+            _F("speed", 0.03, "cm/s", _COIL_SERIAL_SPEED),
+            _F("mean_all", 5.54, "N", _COIL_SERIAL_ALL),
+            _F("std_all", 4.67, "N^2", _COIL_SERIAL_ALL),
+            _F("mean_contact", 7.74, "N", _COIL_SERIAL_CONTACT),
+            _F("std_contact", 4.12, "N^2", _COIL_SERIAL_CONTACT),
+            _F("excess", 72.0, "%", _COIL_EXCESS)),
+            plots=(("contour", "2.16"), ("force", "2.17"), ("filtered", "2.18"),
+                   ("band", "2.22"))),
+        ReportRun("2.5.1.1", "shared_memory", _COIL_SHARED_LINK, (
+            _F("setpoint", 5.0, "N", _COIL_SHARED_SPEED),
+            _F("speed", 0.04, "cm/s", _COIL_SHARED_SPEED),
+            _F("mean_all", 5.64, "N", _COIL_SHARED_ALL),
+            _F("std_all", 3.96, "N^2", _COIL_SHARED_ALL),
+            _F("mean_contact", 6.68, "N", _COIL_SHARED_CONTACT),
+            _F("std_contact", 3.68, "N^2", _COIL_SHARED_CONTACT),
+            _F("excess", 33.0, "%", _COIL_EXCESS),
+            _F("band_2.5_7.5", 49.4, "%", _COIL_BANDS),
+            _F("band_4.5_5.5", 12.1, "%", _COIL_BANDS)),
+            note="the report does not say which link its coil's band shares are of; they "
+                 "follow its bus-to-bus run (Figs 2.19-2.21)",
+            plots=(("contour", "2.19"), ("force", "2.20"), ("filtered", "2.21"),
+                   ("band", "2.22"))),
+    ),
+    "wooden_block": (
+        ReportRun("2.5.1.2", "shared_memory", _WOOD_LINK, (
+            _F("setpoint", 5.0, "N", _WOOD_SPEED),
+            _F("speed", 0.04, "cm/s", _WOOD_SPEED),
+            _F("mean_all", 4.67, "N", _WOOD_ALL),
+            _F("std_all", 2.5, "N^2", _WOOD_ALL),
+            _F("mean_contact", 5.8, "N", _WOOD_CONTACT),
+            _F("std_contact", 1.71, "N^2", _WOOD_CONTACT),
+            _F("band_2.5_7.5", 70.0, "%", _WOOD_BANDS),
+            _F("band_4.5_5.5", 26.0, "%", _WOOD_BANDS)),
+            plots=(("contour", "2.23"), ("filtered", "2.24"), ("force", "2.25"),
+                   ("band", "2.26"))),
+    ),
+    "flat_spanner": (
+        ReportRun("2.5.1.3", "serial_link", _SPANNER_LINK, (
+            _F("setpoint", 5.0, "N", _SPANNER_SPEED),
+            _F("speed", 0.04, "cm/s", _SPANNER_SPEED),
+            _F("mean_all", 6.41, "N", _SPANNER_ALL),
+            _F("std_all", 3.7, "N^2", _SPANNER_ALL),
+            _F("mean_contact", 7.62, "N", _SPANNER_CONTACT),
+            _F("std_contact", 3.13, "N^2", _SPANNER_CONTACT)),
+            plots=(("contour", "2.27"), ("force", "2.28"), ("filtered", "2.29"),
+                   ("band", "2.30"))),
+    ),
 }
-"""The report's statistics (§2.5.1): the coil on the bus-to-bus link (the
-serial link gave 5.54 N, 7.74 N and a 72 % excess at F_d = 4.5 N), the wood
-on the bus-to-bus link, the spanner on the serial link."""
-
-
-REPORT_FIGURE_NUMBERS: dict[str, dict[str, dict[str, str]]] = {
-    "contactor_coil": {
-        "serial_link": {"contour": "2.16", "force": "2.17", "filtered": "2.18", "band": "2.22"},
-        "shared_memory": {"contour": "2.19", "force": "2.20", "filtered": "2.21",
-                          "band": "2.22"},
-    },
-    "wooden_block": {
-        "shared_memory": {"contour": "2.23", "filtered": "2.24", "force": "2.25", "band": "2.26"},
-    },
-    "flat_spanner": {
-        "serial_link": {"contour": "2.27", "force": "2.28", "filtered": "2.29", "band": "2.30"},
-    },
-}
-"""The report's figures of each contour run (§2.5.1), by object and link:
-the coil on both links (Figs 2.16-2.18 serial, 2.19-2.21 bus-to-bus, 2.22
-its force band), the wood on the bus-to-bus link (2.23-2.26), the spanner
-on the serial link (2.27-2.30). A run on another link is drawn as the
-object's figures of the report's link, its title naming its own."""
+"""The report's statistics of its contour runs (§2.5.1), by object, one
+:class:`~gauche_pin.tasks.post.report.ReportRun` per link it ran on: the
+coil on both links (§2.5.1.1: the serial link at F_d 4.5 N and 0.03 cm/s,
+the bus-to-bus link at 5 N and 0.04 cm/s), the wood on the bus-to-bus link
+only (§2.5.1.2), the spanner on the serial link only (§2.5.1.3). Each number
+carries the report's sentence it is printed in, each run the numbers of its
+figures: the coil's 2.16-2.18 (serial) and 2.19-2.21 (bus-to-bus) with its
+force band 2.22, the wood's 2.23-2.26, the spanner's 2.27-2.30."""
 
 
 def report_figure_numbers(object_: str, link: str) -> dict[str, str]:
     """The report's figure numbers of a contour run of ``object_`` on the
-    ``link`` preset (the object's on the report's link when the report has
-    none for that one; none for an unknown object)."""
-    by_link = REPORT_FIGURE_NUMBERS.get(object_, {})
-    if link in by_link:
-        return dict(by_link[link])
-    return dict(next(iter(by_link.values()))) if by_link else {}
+    ``link`` preset, by plot kind (:attr:`ReportRun.plots`): those of the
+    report's run on that link, or of its first run of the object when it has
+    none on that link (the figures' titles name the run's own link); none for
+    an object the report does not show."""
+    runs = REPORT_FIGURES.get(object_, ())
+    run = next((r for r in runs if r.link == link), runs[0] if runs else None)
+    return dict(run.plots) if run is not None else {}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -174,12 +239,39 @@ class ContourTask(FollowingTask):
         numbers in the report for this object and link."""
         from .post.plots import plot_all_contour
 
-        robot = log.metadata.get("robot")
-        robot = robot if isinstance(robot, dict) else {}
-        server = robot.get("server")
-        link = robot.get("preset") or (server.get("preset") if isinstance(server, dict) else "")
-        numbers = report_figure_numbers(self.params.object, str(link or "").split("+")[0])
+        numbers = report_figure_numbers(self.params.object, link_of(log.metadata) or "")
         return list(plot_all_contour(log, folder, numbers=numbers))
 
-    def report_figures(self) -> dict[str, float]:
-        return REPORT_FIGURES.get(self.params.object, {})
+    search_keys = ("task.start", "controller.search_velocity", "controller.search_distance")
+
+    def search_hint(self, log: RunLog, controller: HybridForceController) -> str:
+        """Where the search's line from ``start`` meets the object, if it does
+        (the tool moves by −Rᵀ·v in the object's frame while the platform
+        moves at the search velocity v)."""
+        p = self.params
+        v = np.asarray(controller.search_velocity, dtype=float)
+        speed = float(np.linalg.norm(v))
+        if speed == 0.0:
+            return ""
+        d = -(controller.pose_estimator.pose.rotation.T @ v)[:2] / speed
+        norm = float(np.linalg.norm(d))
+        outline = OUTLINES[p.object]()
+        if norm < 1e-9:
+            return f"the search velocity does not move the tool in the {p.object}'s plane"
+        s = np.arange(0.0, _HINT_REACH, _HINT_STEP)
+        gap = outline.signed_distance(np.asarray(p.start) + s[:, None] * (d / norm))[0] - p.r_tool
+        hit = np.flatnonzero(gap <= 0.0)
+        if hit.size:
+            return (f"the {p.object} is {1e3 * s[hit[0]]:.1f} mm from start {list(p.start)} m "
+                    f"along the search ({s[hit[0]] / speed:.1f} s at its speed)")
+        return (f"the search's line from start {list(p.start)} m misses the {p.object} (it "
+                f"passes {1e3 * float(gap.min()):.1f} mm from it at the nearest within "
+                f"{_HINT_REACH:g} m)")
+
+    def report_runs(self) -> tuple[ReportRun, ...]:
+        """The report's runs of this task's object (:data:`REPORT_FIGURES`)."""
+        return REPORT_FIGURES.get(self.params.object, ())
+
+
+_HINT_REACH = 1.0  # [m] how far along its line a failed search is looked along
+_HINT_STEP = 2.5e-4  # [m]

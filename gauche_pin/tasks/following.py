@@ -27,12 +27,13 @@ import numpy as np
 import pinocchio as pin
 
 from ..control import HybridForceController, Mode, Status
-from ..errors import ConfigurationError
+from ..errors import ConfigurationError, ContactNotFoundError
 from ..hardware.interface import Robot
 from ..hardware.truth import SupportsTruth
 from .base import Progress, Task, TaskResult, wall_clock
 from .hooks.recovery import ContactRecovery
 from .log import CONTOUR_COLUMNS, MODE_CODES, RunLog
+from .post.report import ReportRun
 
 __all__ = ["TRACE_STEP", "FollowingTask", "follow", "tool_on_object"]
 
@@ -87,9 +88,13 @@ class FollowingTask(Task):
         log.metadata.update({
             "task": self.kind, "name": self.name, "robot": robot.describe(),
             "force_setpoint": c.force_setpoint, "speed": c.speed,
-            "contact_threshold": c.contact_threshold, "duration": duration,
+            "contact_threshold": c.contact_threshold, "link_period": robot.link_period,
+            "duration": duration,
             "wall_time": wall, "stop": stop, "source": self.source,
+            "saturated_readings": controller.glitch_filter.saturated_count.tolist(),
+            "rejected_readings": controller.glitch_filter.rejected_count.tolist(),
             **self.metadata(robot)})
+        self.check_contact(log, stop, controller)
         stats = self.statistics(log)
         files = self.write(log, stats, out) if out is not None else ()
         return TaskResult(log, stats, files, stop, duration, wall)
@@ -97,6 +102,65 @@ class FollowingTask(Task):
     def metadata(self, robot: Robot) -> dict[str, Any]:
         """The task's own metadata of a run (beside the common keys)."""
         return {}
+
+    min_contact_samples: int = 2
+    """Contact samples a run needs for its statistics and figures."""
+
+    search_keys: tuple[str, ...] = ("controller.search_velocity", "controller.search_distance")
+    """The task file's keys that aim the first contact's search."""
+
+    def check_contact(self, log: RunLog, stop: str, controller: HybridForceController) -> None:
+        """Refuse a run that made too little contact to analyse, saying what
+        happened and what to change (a search that never touched the object
+        has no force statistics, and no figure to draw).
+
+        A run with a contact gets its statistics, whatever the stop.
+
+        Raises:
+            ContactNotFoundError: fewer than :attr:`min_contact_samples`
+                samples in contact (``force ≥ contact_threshold`` and the
+                controller in contact mode); ``log`` on it is the run's.
+        """
+        from .post.stats import contact_mask
+
+        n = min(int(contact_mask(log).sum()), int((log["mode"] == MODE_CODES["contact"]).sum()))
+        if n >= self.min_contact_samples:
+            return
+        c = controller.params
+        origin = controller.search_origin
+        searched = 0.0 if origin is None else float(
+            np.linalg.norm(controller.pose_estimator.pose.translation - origin))
+        velocity = [float(f"{x:.6g}") for x in controller.search_velocity]
+        keys = self.search_keys
+        where = self.source if self.source is not None else "the task's parameters"
+        change = f"change {', '.join(keys[:-1])} or {keys[-1]} in {where}"
+        along = f"along search_velocity {velocity} m/s"
+        if stop.startswith("search exhausted"):
+            reason = "search exhausted"
+            what = (f"no contact: the contact search went {1e3 * searched:.1f} mm {along}, its "
+                    f"whole search_distance {1e3 * controller.search_distance:.1f} mm, without "
+                    f"the contact force reaching contact_threshold {c.contact_threshold:g} N "
+                    "(search exhausted)")
+        elif n == 0:
+            reason = stop
+            what = (f"no contact: the run reached its {stop} (max_time {self.params.max_time:g} "
+                    f"s) {1e3 * searched:.1f} mm into the contact search (search_distance "
+                    f"{1e3 * controller.search_distance:.1f} mm {along}), before any contact")
+            change = f"raise task.max_time, or {change}"
+        else:
+            reason = stop
+            what = (f"{n} contact sample(s) when the run stopped on its {stop}: too few for "
+                    f"the statistics and figures (at least {self.min_contact_samples})")
+            change = f"raise task.max_time or task.stop_distance, or {change}"
+        hint = self.search_hint(log, controller)
+        raise ContactNotFoundError(f"{what}; {hint + '; ' if hint else ''}{change}", reason,
+                                   searched, controller.search_distance, keys, self.source,
+                                   log)
+
+    def search_hint(self, log: RunLog, controller: HybridForceController) -> str:
+        """Where the search went wrong, in words, for :meth:`check_contact`
+        (empty when the task cannot say)."""
+        return ""
 
     def statistics(self, log: RunLog) -> dict[str, Any]:
         """The report's statistics of the run (§2.5.1)."""
@@ -142,36 +206,66 @@ class FollowingTask(Task):
         return tuple(files)
 
     def details(self, result: TaskResult) -> list[str]:
-        """The force statistics of §2.5.1, beside the report's."""
+        """The force statistics of §2.5.1, beside the report's on the same
+        link (:meth:`report_runs`), and the readings left out of them."""
         s = result.stats
         if "mean_force_N" not in s:
             return []
-        report = self.report_figures()
+        from .post.report import LINK_WORDS, link_of
 
-        def beside(key: str, value: float, unit: str) -> str:
-            ref = report.get(key)
-            return f"{value:.2f} {unit}" + (f"  (report: {ref} {unit})" if ref is not None else "")
+        metadata = result.log.metadata
+        link = link_of(metadata)
+        runs = self.report_runs()
+        report = next((r for r in runs if r.link == link), None)
+        lines = [f"  contour length followed: {1e3 * s['contour_length_m']:.1f} mm, "
+                 f"{s['n_losses']} contact losses"]
+        if report is not None:
+            lines.append(f"  the report's figures: {report.conditions()}"
+                         + _differs(report, metadata) + (f" ({report.note})" if report.note
+                                                         else ""))
+        elif runs:
+            where = "; ".join(f"§{r.section}, {LINK_WORDS[r.link]}" for r in runs)
+            lines.append(f"  the report's figures are for another link ({where}): none "
+                         "beside this run's")
 
-        lines = [
-            f"  contour length followed: {1e3 * s['contour_length_m']:.1f} mm, "
-            f"{s['n_losses']} contact losses",
+        def beside(key: str, value: float | None, unit: str) -> str:
+            ours = "n/a" if value is None else f"{value:.2f} {unit}"
+            ref = None if report is None else report.get(key)
+            return ours + (f" (report: {ref.text})" if ref is not None else "")
+
+        lines += [
             f"  force, all points: mean {beside('mean_all', s['mean_force_N'], 'N')}, "
-            f"std {s['std_force_N']:.2f} N",
+            f"std {beside('std_all', s['std_force_N'], 'N')}",
             "  force, contact points: mean "
             f"{beside('mean_contact', s['mean_contact_force_N'], 'N')}, "
-            f"std {s['std_contact_force_N']:.2f} N",
-            f"  mean contact force above the set-point: "
+            f"std {beside('std_contact', s['std_contact_force_N'], 'N')}",
+            "  mean contact force above the set-point: "
             f"{beside('excess', s['contact_force_excess_percent'], '%')}"]
         for band in s["bands"]:
             key = f"band_{band['low_N']:g}_{band['high_N']:g}"
             lines.append(f"  contour length with the force in {band['low_N']:g}-"
                          f"{band['high_N']:g} N: {beside(key, band['percent'], '%')}")
+        held = s.get("n_held", 0)
+        if held:
+            lines.append(f"  left out of the force statistics: {held} samples with a held leg "
+                         f"force ({s.get('n_saturated', 0)} of them saturated counts)")
         return lines
 
-    def report_figures(self) -> dict[str, float]:
-        """The report's own statistics of this experiment, by key
-        (``"mean_all"``, ``"band_2.5_7.5"``, ...), to print beside ours."""
-        return {}
+    def report_runs(self) -> tuple[ReportRun, ...]:
+        """The report's own runs of this experiment, one per link, whose
+        statistics the summary prints beside a run's on the same link."""
+        return ()
+
+
+def _differs(report: ReportRun, metadata: dict[str, Any]) -> str:
+    """``"; this run F_d 5 N, V_d 0.04 cm/s"`` when the run's set-point [N]
+    or speed [m/s] is not the report's, else ``""``."""
+    fd, vd = metadata.get("force_setpoint"), metadata.get("speed")
+    if not isinstance(fd, int | float) or not isinstance(vd, int | float):
+        return ""
+    if math.isclose(fd, report.setpoint) and math.isclose(vd, report.speed):
+        return ""
+    return f"; this run F_d {fd:g} N, V_d {vd * 1e2:g} cm/s"
 
 
 def tool_on_object(tool_position: Any) -> Callable[[pin.SE3], np.ndarray]:
@@ -183,6 +277,14 @@ def tool_on_object(tool_position: Any) -> Callable[[pin.SE3], np.ndarray]:
         return (pose.rotation.T @ (tool - pose.translation))[:2]
 
     return point
+
+
+_LEG_BITS = 2.0 ** np.arange(6)
+
+
+def _legs(mask: np.ndarray) -> float:
+    """A (6,) leg mask as the log's bitmask Σ 2^(i−1) over the legs i set."""
+    return float(_LEG_BITS @ mask) if np.count_nonzero(mask) else 0.0
 
 
 def follow(robot: Robot, controller: HybridForceController,
@@ -241,7 +343,7 @@ def follow(robot: Robot, controller: HybridForceController,
             *position.tolist(), *pin.log3(R).tolist(), *uv.tolist(), *f.tolist(), fu, fv,
             math.hypot(fu, fv), true_normal, true_friction,
             *reading.leg_lengths.tolist(), *reading.leg_forces.tolist(),
-            *command.rho_dot.tolist(), d.cycle_time])
+            *command.rho_dot.tolist(), d.cycle_time, _legs(d.glitches), _legs(d.saturated)])
         if viewer is not None:
             viewer.draw(pose, reading.leg_forces, f, uv if draw_trace else None)
         if command.status == Status.SEARCH_EXHAUSTED:

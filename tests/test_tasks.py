@@ -194,17 +194,18 @@ def test_wood_is_followed_within_2_5_to_7_5_n_over_70_percent_of_its_contour(woo
           f"{stats['bands'][1]['percent']:.1f} % in 4.5-5.5 N (report 26 %), mean contact "
           f"{stats['mean_contact_force_N']:.2f} N (report 5.8 N); {result.sim_time:.0f} s "
           f"simulated in {result.wall_time:.1f} s")
-    assert result.stop == "stop distance"
     assert (band["low_N"], band["high_N"]) == (2.5, 7.5) and band["percent"] >= 70.0
-    # The run stops when the raw traced path reaches the stop distance (once
-    # round, the block's perimeter); the statistics measure the same path
-    # smoothed (robust_length_weights), without the estimate's jitter, which
-    # the raw polyline counts as length (2-3 %), and with the 4 corners cut by
-    # 0.2 steps each: a little shorter (measured −3.2 %), longer only by the
-    # 0.5 mm approach before the first contact.
-    stop = task.params.stop_distance
-    assert stop == pytest.approx(wooden_block().perimeter)
-    assert 0.95 * stop <= stats["contour_length_m"] <= stop + 5e-4, stats["contour_length_m"]
+    # Once round: the run stops when the tool comes back within 1 mm of where
+    # contact began. The tool's centre goes round the block's 200 mm outline
+    # offset by its 2 mm radius, 200 + 2π·2 = 212.6 mm, which the statistics
+    # measure through the estimate's jitter (robust_length_weights): within
+    # the closure tolerance and the 0.2-step corner cuts, a few per cent.
+    assert result.stop == "contour closed"
+    assert task.params.close_contour and task.params.closure_tolerance == 1e-3
+    once_round = wooden_block().perimeter + 2 * math.pi * task.params.r_tool
+    assert stats["contour_length_m"] == pytest.approx(once_round, rel=0.03)
+    u, v = result.log["u"][result.log["mode"] == 1], result.log["v"][result.log["mode"] == 1]
+    assert math.hypot(u[-1] - u[0], v[-1] - v[0]) <= 1e-3 + 2 * TRACE_STEP  # closed
     assert worst["speed"] <= 0.02 and worst["force"] <= 300.0
 
 

@@ -158,7 +158,11 @@ class ContourParams(TaskParams):
             the outline, e.g. just off a face on the search direction.
         tool_height: the tool's height in the object's frame [m], within
             the object's thickness.
-        stop_distance: contour length to follow [m] (the stop criterion).
+        stop_distance: contour length to follow [m] (the stop criterion; with
+            ``close_contour``, the longest).
+        close_contour: stop once round, when the tool comes back within
+            ``closure_tolerance`` of where contact began ("contour closed").
+        closure_tolerance: that distance [m].
         recovery_angle: θ of Figs 2.13-2.14 [rad].
         recovery_length: L of Fig. 2.14 [m].
         line_fit: use the line-fit strategy of §2.5.
@@ -177,6 +181,8 @@ class ContourParams(TaskParams):
     start: tuple[float, float] = param((0.0, -0.0225), unit="m")
     tool_height: float = param(0.015, unit="m")
     stop_distance: float = param(0.2, unit="m", gt=0.0, le=10.0)
+    close_contour: bool = False
+    closure_tolerance: float = param(1e-3, unit="m", gt=0.0, le=0.01)
     recovery_angle: float = param(0.5, unit="rad", gt=0.0, lt=math.pi)
     recovery_length: float = param(0.004, unit="m", gt=0.0, le=0.05)
     line_fit: bool = False
@@ -228,6 +234,10 @@ class ContourTask(FollowingTask):
         if p.line_fit:
             controller.contact_direction = LineFit(self.tool_position(robot),
                                                    p.line_fit_tolerance, p.line_fit_points)
+
+    def closure(self) -> float | None:
+        p = self.params
+        return p.closure_tolerance if p.close_contour else None
 
     def metadata(self, robot: Robot) -> dict[str, Any]:
         p = self.params

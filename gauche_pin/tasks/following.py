@@ -35,10 +35,14 @@ from .hooks.recovery import ContactRecovery
 from .log import CONTOUR_COLUMNS, MODE_CODES, RunLog
 from .post.report import ReportRun
 
-__all__ = ["TRACE_STEP", "FollowingTask", "follow", "tool_on_object"]
+__all__ = ["CLOSURE_LEAVE", "TRACE_STEP", "FollowingTask", "follow", "tool_on_object"]
 
 TRACE_STEP = 5e-4
 """Spacing of the polyline that measures the path length followed [m]."""
+
+CLOSURE_LEAVE = 10.0
+"""A trace closes once it has gone this many closure tolerances away from
+where contact began, then come back within one (see :func:`follow`)."""
 
 
 class FollowingTask(Task):
@@ -82,7 +86,7 @@ class FollowingTask(Task):
         p = self.params
         start, t0 = wall_clock(), robot.time
         log, stop = follow(robot, controller, self.traced_point(robot), p.stop_distance,
-                           p.max_time, progress, viewer, self.draw_trace)
+                           p.max_time, progress, viewer, self.draw_trace, self.closure())
         wall, duration = wall_clock() - start, robot.time - t0
         c = controller.params
         log.metadata.update({
@@ -102,6 +106,11 @@ class FollowingTask(Task):
     def metadata(self, robot: Robot) -> dict[str, Any]:
         """The task's own metadata of a run (beside the common keys)."""
         return {}
+
+    def closure(self) -> float | None:
+        """The tolerance [m] of the "once round" stop (see :func:`follow`), or
+        None to follow the stop distance only."""
+        return None
 
     min_contact_samples: int = 2
     """Contact samples a run needs for its statistics and figures."""
@@ -290,10 +299,10 @@ def _legs(mask: np.ndarray) -> float:
 def follow(robot: Robot, controller: HybridForceController,
            traced_point: Callable[[pin.SE3], np.ndarray], stop_distance: float,
            max_time: float, progress: Progress | None = None, viewer: Any = None,
-           draw_trace: bool = True) -> tuple[RunLog, str]:
+           draw_trace: bool = True, closure: float | None = None) -> tuple[RunLog, str]:
     """Run the control loop until the traced path reaches ``stop_distance``
-    [m], the run lasts ``max_time`` [s] of robot time, or the search is
-    exhausted.
+    [m], it closes (with ``closure``), the run lasts ``max_time`` [s] of
+    robot time, or the search is exhausted.
 
     Args:
         robot: any :class:`~gauche_pin.hardware.Robot`; when it offers ground
@@ -309,6 +318,10 @@ def follow(robot: Robot, controller: HybridForceController,
             force, point)``, a :class:`gauche_pin.viz.Viewer`).
         draw_trace: whether the traced point is in the platform frame, as
             the viewer's contour (False: it is not drawn).
+        closure: stop once round [m]: when the traced point, having gone
+            farther than :data:`CLOSURE_LEAVE` × ``closure`` from where
+            contact began, comes back within ``closure`` of it ("contour
+            closed"); None follows ``stop_distance`` only.
 
     Returns the log (columns :data:`~gauche_pin.tasks.log.CONTOUR_COLUMNS`)
     and why it stopped.
@@ -316,6 +329,8 @@ def follow(robot: Robot, controller: HybridForceController,
     rows: list[list[float]] = []
     traced = 0.0
     last_uv: np.ndarray | None = None
+    first_uv: np.ndarray | None = None
+    left = False  # whether the trace has gone away from where contact began
     stop = "time limit"
     period = robot.link_period
     report_every = max(1, round(1.0 / period))
@@ -354,12 +369,19 @@ def follow(robot: Robot, controller: HybridForceController,
         # through points at least STEP apart, from the first contact on.
         if last_uv is None:
             if d.mode == Mode.CONTACT:
-                last_uv = uv
+                last_uv = first_uv = uv
         else:
             step = float(np.linalg.norm(uv - last_uv))
             if step >= TRACE_STEP:
                 traced += step
                 last_uv = uv
+        if closure is not None and first_uv is not None:
+            away = float(np.linalg.norm(uv - first_uv))
+            if not left:
+                left = away > CLOSURE_LEAVE * closure
+            elif away <= closure:
+                stop = "contour closed"
+                break
         if traced >= stop_distance:
             stop = "stop distance"
             break

@@ -7,7 +7,10 @@ created or written, or that already holds files (unless ``overwrite``), with
 a one-line :class:`~gauche_pin.errors.OutputPathError`. :func:`new_run_folder`
 gives a run its own fresh folder ``<root>/<name>/<NNN>`` and points
 ``<root>/<name>/latest`` at it; :func:`run_folder` is the choice of a run's
-command: the folder it was given, checked, or a fresh numbered one.
+command: the folder it was given, checked, or a fresh numbered one. The
+functions of the API that write one named file (a figure, a log, a
+calibration table, the URDF) check it with :func:`output_file`: an existing
+file is replaced only when asked (``overwrite=True``).
 
 **One run per folder.** A run records the files it wrote in its folder's
 :data:`MANIFEST`. Writing a run into a folder that holds an earlier one
@@ -27,7 +30,8 @@ from pathlib import Path, PurePosixPath
 from .errors import OutputPathError
 
 __all__ = ["MANIFEST", "RUNS", "clear_earlier_run", "discard_run_folder", "missing_folders",
-           "new_run_folder", "output_folder", "record_run", "remove_empty_folders", "run_folder"]
+           "new_run_folder", "output_file", "output_folder", "record_run", "remove_empty_folders",
+           "run_folder"]
 
 RUNS = Path("runs")
 """Where the numbered run folders go by default (``runs/<name>/NNN``)."""
@@ -87,6 +91,28 @@ def output_folder(path: str | Path, *, overwrite: bool = False, what: str = "out
             raise OutputPathError(str(p), f"the {what} already holds {entries} ({shown}); "
                                   "pass --overwrite (overwrite=True) to write into it, or "
                                   "choose another folder")
+    return p
+
+
+def output_file(path: str | Path, *, overwrite: bool = False, what: str = "output file") -> Path:
+    """``path`` as a file that may be written: its folder exists (created if
+    missing) and is writable, and no file is there yet unless ``overwrite``.
+
+    Raises:
+        OutputPathError: an empty path, a path that is a folder, a folder
+            that cannot be created or written, or an existing file without
+            ``overwrite``.
+    """
+    text = os.fspath(path)
+    if not isinstance(text, str) or text.strip() == "":
+        raise OutputPathError(repr(text), f"the {what} is empty; give a file name")
+    p = Path(text)
+    if p.is_dir():
+        raise OutputPathError(str(p), f"the {what} is a folder; give a file name")
+    output_folder(p.parent, overwrite=True, what=f"folder of the {what}")
+    if p.exists() and not overwrite:
+        raise OutputPathError(str(p), f"the {what} exists (an earlier result); pass "
+                              "overwrite=True to replace it, or choose another name")
     return p
 
 

@@ -188,3 +188,85 @@ def test_a_bad_out_is_a_one_line_error_before_any_work(tmp_path: Path) -> None:
         assert proc.stdout == ""  # no summary: nothing ran
     assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]  # no runs/ either
     assert afile.read_text() == "mine\n"
+
+
+# -- the API's writers of one file: the same rule ---------------------------------------
+
+
+def test_the_apis_file_writers_never_replace_an_earlier_file_unasked(tmp_path: Path) -> None:
+    """Siblings of item 1 in the API: a log, a figure, a calibration table,
+    the URDF and the reproduction report each refuse an existing file (the
+    earlier result is left byte for byte) and replace it with overwrite=True."""
+    import numpy as np
+
+    import gauche_pin as gp
+    from gauche_pin import analysis
+    from gauche_pin.analysis.reproduction import write_report
+    from gauche_pin.hardware.calibration import ForceCalibration
+    from gauche_pin.model import write_model_files
+    from gauche_pin.tasks.log import RunLog
+
+    g = gp.main_gauche()
+    log = RunLog({"t": np.arange(3.0)}, {"name": "first"})
+    log.save(tmp_path / "log")
+    first = digest(tmp_path / "log")
+    other = RunLog({"t": np.arange(5.0)}, {"name": "second"})
+    with pytest.raises(OutputPathError, match="earlier log"):
+        other.save(tmp_path / "log")
+    assert digest(tmp_path / "log") == first
+    other.save(tmp_path / "log", overwrite=True)
+    assert RunLog.load(tmp_path / "log").metadata["name"] == "second"
+
+    a = analysis.atlas(g, "v_x", ("x", "y"), ((-0.08, 0.08), (-0.08, 0.08)), n=5)
+    png = analysis.plot_atlas(a, tmp_path / "v_x.png", dpi=40)
+    before = png.read_bytes()
+    with pytest.raises(OutputPathError, match="exists"):
+        analysis.plot_atlas(a, png, kind="heatmap", dpi=40)
+    assert png.read_bytes() == before
+    assert analysis.plot_atlas(a, png, kind="heatmap", dpi=40, overwrite=True).read_bytes() \
+        != before
+    with pytest.raises(OutputPathError, match="is a folder"):
+        analysis.plot_atlas(a, tmp_path, dpi=40)
+
+    table = ForceCalibration.nominal(g.legs)
+    path = table.save(tmp_path / "cal.json")
+    path.write_text("{}\n")
+    with pytest.raises(OutputPathError, match="exists"):
+        table.save(path)
+    assert path.read_text() == "{}\n"
+    assert ForceCalibration.load(table.save(path, overwrite=True)) == table
+
+    urdf, loops = write_model_files(g, tmp_path / "urdf")
+    urdf.write_text("edited by hand\n")
+    with pytest.raises(OutputPathError, match="exists"):
+        write_model_files(g, tmp_path / "urdf")
+    assert urdf.read_text() == "edited by hand\n"
+    write_model_files(g, tmp_path / "urdf", overwrite=True)
+    assert urdf.read_text().startswith("<?xml") and loops.name == "main_gauche.loops.toml"
+
+    docs = tmp_path / "docs"
+    (docs).mkdir()
+    (docs / "reproduction.md").write_text("mine\n")
+    with pytest.raises(OutputPathError, match="exists"):
+        write_report(docs, items=[], figures=False)
+    assert (docs / "reproduction.md").read_text() == "mine\n"
+
+
+def test_controllers_are_found_by_name_like_tasks(tmp_path: Path,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    """Item 14's sibling: load_controller("hybrid_force") from any folder,
+    as load_task("contour_wood"); a wrong name lists the shipped ones."""
+    from gauche_pin.control import HybridForceController, load_controller
+    from gauche_pin.errors import MissingFileError
+    from gauche_pin.hardware import Emulator
+
+    robot = Emulator.from_preset("ideal")
+    monkeypatch.chdir(tmp_path)
+    c = load_controller("hybrid_force", robot=robot)
+    assert isinstance(c, HybridForceController)
+    by_path = load_controller(ROOT / "controllers" / "hybrid_force.toml", robot=robot)
+    assert c.params == by_path.params
+    assert isinstance(load_controller("contour_wood.toml", robot=robot), HybridForceController)
+    with pytest.raises(MissingFileError, match="hybrid_force") as err:
+        load_controller("hybrid_forc")
+    assert "load_controller(NAME)" in str(err.value)

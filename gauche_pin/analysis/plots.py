@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._outputs import output_file
 from ..errors import ConfigurationError
 from ..geometry import Geometry
 from .atlas import Atlas, atlas
@@ -127,7 +128,7 @@ def report_figure(number: str) -> ReportFigure:
 
 
 def plot_atlas(a: Atlas, path: str | Path, *, kind: str = "surface",
-               title: str | None = None, dpi: int = 110) -> Path:
+               title: str | None = None, dpi: int = 110, overwrite: bool = False) -> Path:
     """Draw an atlas into a PNG at ``path`` (folders created) and return it.
 
     Args:
@@ -137,6 +138,8 @@ def plot_atlas(a: Atlas, path: str | Path, *, kind: str = "surface",
             ``"heatmap"``, a map with contour lines.
         title: the title (default: the quantity's description).
         dpi: resolution.
+        overwrite: replace a file already at ``path`` (an earlier figure);
+            without it such a path is refused before anything is drawn.
 
     Both draw in the report's units, mark the minimum (▼) and maximum (▲),
     and grey out the poses beyond the leg strokes (:attr:`Atlas.reachable`).
@@ -145,10 +148,16 @@ def plot_atlas(a: Atlas, path: str | Path, *, kind: str = "surface",
     drawn, the extrema and the title are those of :meth:`Atlas.rounded` (8
     significant digits, noise about zero drawn as 0), not the last bits of
     the computation, and the file has no metadata (no software version).
+
+    Raises:
+        ConfigurationError: an unknown ``kind``.
+        OutputPathError: ``path`` cannot be written, or exists and
+            ``overwrite`` is false.
     """
     if kind not in KINDS:
         raise ConfigurationError(f"unknown plot kind {kind!r}; known: {', '.join(KINDS)}",
                                  key="kind")
+    out = output_file(path, overwrite=overwrite, what="figure")
     from matplotlib.figure import Figure
 
     a = a.rounded()
@@ -191,7 +200,5 @@ def plot_atlas(a: Atlas, path: str | Path, *, kind: str = "surface",
     head = title if title is not None else q.description
     ax.set_title(f"{head}\nmin {mn.value * s:.5g} ▼, max {mx.value * s:.5g} ▲ {q.report_unit}",
                  fontsize=9)
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=dpi, metadata={"Software": None})
     return out

@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from .._outputs import output_file
 from ..errors import ConfigurationError
 from ..families import main_gauche
 from ..geometry import Geometry
@@ -625,12 +626,25 @@ def _section_key(s: str) -> tuple[int, ...]:
 
 def write_report(folder: str | Path = "docs", *, geometry: Geometry | None = None,
                  items: Sequence[Check] | None = None, figures: bool = True,
-                 figure_folder: str = "figures") -> Path:
+                 figure_folder: str = "figures", overwrite: bool = False) -> Path:
     """Write ``folder/reproduction.md`` (and the figures under
     ``folder/figure_folder``) and return its path; ``items`` are the checks
-    when already computed (default :func:`checks` of the geometry)."""
+    when already computed (default :func:`checks` of the geometry).
+
+    Files of an earlier reproduction there are replaced only with
+    ``overwrite`` (regenerating the committed ``docs/``: ``gauche-pin
+    reproduce --out docs --overwrite``); every path is checked before any
+    work.
+
+    Raises:
+        OutputPathError: a path that cannot be written, or an earlier file
+            without ``overwrite``.
+    """
     out = Path(folder)
-    out.mkdir(parents=True, exist_ok=True)
+    path = output_file(out / "reproduction.md", overwrite=overwrite, what="reproduction report")
+    if figures:
+        for f in REPORT_FIGURES:
+            output_file(out / figure_folder / f.filename, overwrite=overwrite, what="figure")
     g = main_gauche() if geometry is None else geometry
     if items is None:
         items = checks(g)
@@ -639,9 +653,8 @@ def write_report(folder: str | Path = "docs", *, geometry: Geometry | None = Non
         for f in REPORT_FIGURES:
             rel = f"{figure_folder}/{f.filename}"
             plot_atlas(f.compute(g), out / rel, kind=f.kind,
-                       title=f"Fig. {f.number}: {f.caption}", dpi=90)
+                       title=f"Fig. {f.number}: {f.caption}", dpi=90, overwrite=overwrite)
             drawn.append((f.number, f.caption, rel))
-    path = out / "reproduction.md"
     path.write_text(render(items, drawn), encoding="utf-8")
     return path
 

@@ -118,7 +118,8 @@ def _cmd_atlas(args: argparse.Namespace) -> int:
     out = output_folder(args.out, overwrite=args.overwrite, what="atlas folder")
     a = atlas(geometry, q.name, axes, ranges, n=args.n, base=base)
     stem = f"{q.name}_{a.axes[0]}_{a.axes[1]}"
-    files = [str(plot_atlas(a, out / f"{stem}_{k}.png", kind=k)) for k in kinds]
+    files = [str(plot_atlas(a, out / f"{stem}_{k}.png", kind=k, overwrite=args.overwrite))
+             for k in kinds]
     npz = out / f"{stem}.npz"
     arrays: dict[str, Any] = {a.axes[0]: a.grid[0], a.axes[1]: a.grid[1], "values": a.values,
                               "reachable": a.reachable, "base": a.base}
@@ -201,7 +202,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     folder = _reproduce_folder(args.out, args.overwrite, not args.no_figures)
     items = checks()
-    path = write_report(folder, items=items, figures=not args.no_figures)
+    # _reproduce_folder has decided what may be replaced (its own earlier output)
+    path = write_report(folder, items=items, figures=not args.no_figures, overwrite=True)
     result = summary(items)
     result["report"] = str(path)
     print(dumps(result))

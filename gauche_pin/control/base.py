@@ -12,7 +12,9 @@ whose fields are the keys of its TOML table::
     [controller.limits]          # nested parameter tables
     period = 0.016               # [s]
 
-:func:`load_controller` builds the controller a file names; an unknown type
+:func:`load_controller` builds the controller a file names, or a shipped
+file (``controllers/*.toml``, installed with the package) by its name,
+``load_controller("hybrid_force")``; an unknown type
 or key, a wrong type or an out-of-range value raises a
 :class:`~gauche_pin.errors.ConfigurationError` naming the file and the key.
 """
@@ -24,6 +26,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from .._config import build, load_toml
+from .._shipped import resolve
 from ..errors import ConfigurationError
 from ..families import main_gauche
 from ..geometry import Geometry
@@ -143,10 +146,19 @@ def load_controller(path: str | Path, geometry: Geometry | None = None,
     when given (its geometry, and its link's period and latency unless the
     file gives them, see :func:`link_limits`).
 
+    Args:
+        path: a controller or task file, or the name of a shipped one
+            (``"hybrid_force"``, ``"contour_wood"``: any shipped
+            ``controllers/*.toml`` holding a ``[controller]`` table).
+        geometry: the platform (default the robot's, else the main gauche).
+        robot: the robot the controller will drive.
+
     Raises:
-        MissingFileError: no such file.
+        MissingFileError: neither a file nor a shipped name (the message
+            lists the shipped ones).
         ConfigurationError: a malformed file, with the file and key named.
     """
+    path = resolve(path, "controller", "controller file", "load_controller(NAME)")
     data = load_toml(path, "controller file")
     if "controller" not in data:
         raise ConfigurationError("missing [controller] table", str(path), "controller")

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from .._checks import frozen_array
+from .._outputs import output_file
 from ..errors import ConfigurationError, MissingFileError
 from ..spec import LegSpec
 
@@ -91,10 +92,18 @@ class ForceCalibration:
         except (ValueError, TypeError) as exc:
             raise ConfigurationError(str(exc), source) from exc
 
-    def save(self, path: str | Path) -> Path:
-        """Write the table as JSON to ``path`` (not overwritten: the caller
-        decides) and return the path."""
-        p = Path(path)
+    def save(self, path: str | Path, *, overwrite: bool = False) -> Path:
+        """Write the table as JSON to ``path`` and return the path.
+
+        Args:
+            path: the file (its folder is created if missing).
+            overwrite: replace a file already there (an earlier table).
+
+        Raises:
+            OutputPathError: ``path`` cannot be written, or exists and
+                ``overwrite`` is false.
+        """
+        p = output_file(path, overwrite=overwrite, what="force calibration file")
         p.write_text(json.dumps(self.to_dict(), indent=2) + "\n", encoding="utf-8")
         return p
 

@@ -43,6 +43,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._config import bounds_of
+from .._outputs import output_file
 from ..geometry import Geometry
 from ..spec import LegSpec
 
@@ -284,17 +285,31 @@ def loops_text(geometry: Geometry, urdf_name: str = "main_gauche.urdf") -> str:
 
 
 def write_model_files(geometry: Geometry, directory: str | Path,
-                      stem: str = "main_gauche", masses: MassProperties | None = None
-                      ) -> tuple[Path, Path]:
-    """Write ``<stem>.urdf`` and ``<stem>.loops.toml`` into ``directory``.
+                      stem: str = "main_gauche", masses: MassProperties | None = None,
+                      *, overwrite: bool = False) -> tuple[Path, Path]:
+    """Write ``<stem>.urdf`` and ``<stem>.loops.toml`` into ``directory``
+    (created if missing).
+
+    Args:
+        geometry: the platform.
+        directory: the folder.
+        stem: the files' name.
+        masses: the bodies' masses and inertias (default :class:`MassProperties`).
+        overwrite: replace files of that name already there (regenerating
+            the committed ``urdf/``); without it they are refused before
+            anything is written.
 
     Returns:
         The two paths written.
+
+    Raises:
+        OutputPathError: the folder cannot be written, or either file exists
+            and ``overwrite`` is false.
     """
     d = Path(directory)
-    d.mkdir(parents=True, exist_ok=True)
-    urdf_path = d / f"{stem}.urdf"
-    loops_path = d / f"{stem}.loops.toml"
+    urdf_path = output_file(d / f"{stem}.urdf", overwrite=overwrite, what="URDF file")
+    loops_path = output_file(d / f"{stem}.loops.toml", overwrite=overwrite,
+                             what="loop-closure file")
     urdf_path.write_text(urdf_text(geometry, masses, robot_name=stem), encoding="utf-8")
     loops_path.write_text(loops_text(geometry, urdf_path.name), encoding="utf-8")
     return urdf_path, loops_path

@@ -44,18 +44,17 @@ import abc
 import dataclasses
 import math
 import time
-import tomllib
 import typing
 from collections.abc import Callable
-from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar, Literal, Protocol
 
 from .._config import Params, build, load_toml, param
 from .._outputs import output_folder, record_run, run_folder
+from .._shipped import resolve, shipped
 from ..control.base import controller_from_table, link_limits
 from ..control.cycle import QPController
-from ..errors import ConfigurationError, MissingFileError
+from ..errors import ConfigurationError
 from ..geometry import Geometry
 from ..hardware.interface import Robot
 from ..hardware.params import DEFAULT_PRESET, PRESETS, EmulatorParams, from_mapping
@@ -353,31 +352,11 @@ def _robot_words(robot: dict[str, Any]) -> str:
     return str(robot.get("robot", "robot"))
 
 
-def _shipped_files() -> list[Path]:
-    """The ``*.toml`` of the installed ``controllers/`` folder (the namespace
-    package ``gauche_pin.controllers``), or of the clone's beside the package
-    (an editable install, whose mapped folder is not importable)."""
-    try:
-        root = resources.files("gauche_pin.controllers")
-        files = [Path(str(f)) for f in root.iterdir() if f.name.endswith(".toml")]
-    except (ModuleNotFoundError, TypeError, OSError):
-        files = list((Path(__file__).resolve().parents[2] / "controllers").glob("*.toml"))
-    return sorted(files, key=lambda f: f.name)
-
-
 def shipped_tasks() -> dict[str, Path]:
     """The task files shipped with the package, by name (the file's stem,
     ``"contour_wood"``): the ``controllers/*.toml`` that hold a ``[task]``
     table (the others define controllers only)."""
-    found = {}
-    for path in _shipped_files():
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
-            continue  # load_task names the file and the fault when it is asked for
-        if isinstance(data.get("task"), dict):
-            found[path.stem] = path
-    return found
+    return shipped("task")
 
 
 def task_file(task: str | Path) -> Path:
@@ -389,17 +368,7 @@ def task_file(task: str | Path) -> Path:
         MissingFileError: neither a file nor a shipped task's name; the
             message lists the shipped tasks.
     """
-    path = Path(task)
-    if path.is_file():
-        return path
-    shipped = shipped_tasks()
-    if str(task) and len(path.parts) == 1:
-        stem = path.stem if path.suffix == ".toml" else path.name
-        if stem in shipped:
-            return shipped[stem]
-    raise MissingFileError(str(task), "task file", hint=(
-        f"not a file nor a shipped task; the shipped ones: {', '.join(shipped) or 'none'} "
-        "(gauche-pin run NAME, load_task(NAME)), or give the path of a task file"))
+    return resolve(task, "task", "task file", "gauche-pin run NAME, load_task(NAME)")
 
 
 def load_task(path: str | Path) -> Task:

@@ -201,7 +201,7 @@ class FollowingTask(Task):
         clear_earlier_run(folder)
         before = {e.name for e in folder.iterdir()}
         try:
-            files = list(log.save(folder))
+            files = list(log.save(folder, overwrite=True))
             path = folder / "stats.json"
             path.write_text(json.dumps(stats, indent=2) + "\n", encoding="utf-8")
             files.append(path)

@@ -58,7 +58,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigurationError, InputShapeError, MissingFileError
+from .._outputs import output_folder
+from ..errors import ConfigurationError, InputShapeError, MissingFileError, OutputPathError
 
 __all__ = ["CONTOUR_COLUMNS", "MODE_CODES", "RunLog"]
 
@@ -130,11 +131,24 @@ class RunLog:
 
     # -- files ---------------------------------------------------------------------
 
-    def save(self, folder: str | Path) -> tuple[Path, Path]:
-        """Write ``log.csv`` and ``run.json`` into ``folder`` (created)."""
-        out = Path(folder)
-        out.mkdir(parents=True, exist_ok=True)
+    def save(self, folder: str | Path, *, overwrite: bool = False) -> tuple[Path, Path]:
+        """Write ``log.csv`` and ``run.json`` into ``folder`` (created).
+
+        Args:
+            folder: the folder.
+            overwrite: replace a ``log.csv`` or ``run.json`` already there
+                (an earlier log); without it such a folder is refused.
+
+        Raises:
+            OutputPathError: ``folder`` cannot be made or written, or it
+                holds an earlier log and ``overwrite`` is false.
+        """
+        out = output_folder(folder, overwrite=True, what="log folder")
         csv_path, json_path = out / "log.csv", out / "run.json"
+        earlier = [p.name for p in (csv_path, json_path) if p.exists()]
+        if earlier and not overwrite:
+            raise OutputPathError(str(out), f"it holds an earlier log ({', '.join(earlier)}); "
+                                  "pass overwrite=True to replace it, or choose another folder")
         names = list(self.columns)
         data = np.column_stack([self.columns[n] for n in names]) if names else np.zeros((0, 0))
         buffer = io.StringIO()

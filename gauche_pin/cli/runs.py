@@ -71,10 +71,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
         changes["max_time"] = args.max_time
     if changes:
         task = task.replace(**changes)
+    if args.controller is not None:
+        task = task.with_controller(args.controller)
     _check_viewer_options(args)
     if args.overwrite and args.out is None:
         raise ConfigurationError("--overwrite goes with --out DIR (without --out, every run "
                                  "gets a new folder runs/<name>/NNN)", key="overwrite")
+    if args.seeds is not None:
+        return _run_seeds(args, task)
+    if args.jobs is not None:
+        raise ConfigurationError("--jobs goes with --seeds N", key="jobs")
     # The output first, before connecting, serving or simulating anything.
     made = missing_folders(RUNS / task.name if args.out is None else args.out)
     out = run_folder(args.out, task.name, overwrite=args.overwrite)
@@ -103,6 +109,42 @@ def _cmd_run(args: argparse.Namespace) -> int:
             viewer.close()
         if robot is not None:
             robot.close()
+    return 0
+
+
+def _run_seeds(args: argparse.Namespace, task: Any) -> int:
+    """``--seeds N``: N episodes from the task's seed on, in a process pool,
+    their statistics' medians and spreads printed beside the report's."""
+    from ..tasks.batch import run_seeds, summary
+
+    for flag, given in (("--view", args.view), ("--robot", args.robot is not None)):
+        if given:
+            raise ConfigurationError(f"{flag} runs one episode; it does not go with --seeds",
+                                     key=flag[2:])
+    if args.seeds < 1:
+        raise ConfigurationError(f"must be at least 1 episode, got {args.seeds}", key="seeds")
+    made = missing_folders(RUNS / task.name if args.out is None else args.out)
+    out = run_folder(args.out, task.name, overwrite=args.overwrite)
+
+    def progress(episode: Any, done: int, count: int) -> None:
+        if not args.quiet:
+            print(f"seed {episode.seed}: {episode.stop}, {episode.sim_time:.1f} s of robot "
+                  f"time in {episode.wall_time:.1f} s ({done}/{count})", file=sys.stderr,
+                  flush=True)
+
+    try:
+        batch = run_seeds(task, args.seeds, out=out, jobs=args.jobs, overwrite=args.overwrite,
+                          progress=progress)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        _discard(out, made, args.out is None)
+        return 130
+    except BaseException:
+        _discard(out, made, args.out is None)
+        raise
+    print(summary(task, batch))
+    if args.out is None:
+        print(f"  {out.parent / 'latest'} links to it (the newest run of {task.name})")
     return 0
 
 
@@ -200,7 +242,16 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     _add_viewer_options(p)
     p.add_argument("--preset", choices=list(PRESETS),
                    help="override the task's link preset")
+    p.add_argument("--controller", metavar="NAME|FILE",
+                   help="run with another controller: a controller file, or a shipped one's "
+                        "name (report_law: the report's own law, no QP); its keys replace "
+                        "the task's [controller] keys, the task's others stay")
     p.add_argument("--seed", type=int, help="override the task's seed")
+    p.add_argument("--seeds", type=int, metavar="N",
+                   help="run N episodes, seeds SEED to SEED+N-1, in a process pool, and print "
+                        "each statistic's median and range over them (one folder per seed)")
+    p.add_argument("--jobs", type=int, metavar="J",
+                   help="with --seeds: processes at once (default: the machine's cores)")
     p.add_argument("--distance", type=float, help="override the stop distance [m]")
     p.add_argument("--max-time", type=float, help="override the time limit [s]")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

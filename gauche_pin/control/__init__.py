@@ -2,6 +2,8 @@
 
 * :class:`HybridForceController` -- the report's Cartesian force-feedback
   controller (Fig. 2.1), posed as a QP under the actuators' limits;
+* :class:`ReportLawController` -- the same law with the report's own last
+  step, ρ̇ = J⁻¹·(V_n + V_t), no QP: the baseline;
 * :class:`JointPositionController`, :class:`CartesianPositionController`,
   :class:`VelocityController` -- position and velocity control through the
   same interface.
@@ -24,6 +26,7 @@ from .motion import (
     VelocityParams,
 )
 from .qp import QPProblem, QPResult, QPSolver, available_solvers, make_solver
+from .report_law import ReportLawController, ReportLawParams
 
 __all__ = [
     "CONTROLLERS",
@@ -45,6 +48,8 @@ __all__ = [
     "QPProblem",
     "QPResult",
     "QPSolver",
+    "ReportLawController",
+    "ReportLawParams",
     "Status",
     "VelocityController",
     "VelocityParams",

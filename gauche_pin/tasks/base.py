@@ -182,6 +182,7 @@ class Task(abc.ABC):
         self.params: Any = typing.cast(Any, params)
         self.source = source
         self.controller_table = {"type": self.controller_type, **(controller or {})}
+        self.controller_file: str | None = None  # set by with_controller
         self.emulator_overrides = dict(emulator or {})
         # Validate both tables now, with the preset's link, not at run time.
         if "preset" in self.emulator_overrides:
@@ -201,7 +202,43 @@ class Task(abc.ABC):
     def replace(self, **changes: Any) -> Task:
         """The same task with some ``[task]`` keys changed (validated)."""
         params = build(self.params, changes, self.source, "task.")
-        return type(self)(params, self.controller_table, self.emulator_overrides, self.source)
+        task = type(self)(params, self.controller_table, self.emulator_overrides, self.source)
+        task.controller_file = self.controller_file
+        return task
+
+    def with_controller(self, controller: str | Path) -> Task:
+        """The same task with another controller file's ``[controller]``
+        table: its keys replace the task's (``type`` included, and the
+        ``limits`` table key by key); the task's own keys it does not give
+        (the set-point, the speed, the search, the sense of rotation, μ̂)
+        stay. ``task.with_controller("report_law")`` runs the task with the
+        report's own law (``controllers/report_law.toml``).
+
+        Args:
+            controller: a controller file, or the name of a shipped one.
+
+        Raises:
+            MissingFileError: neither a file nor a shipped controller.
+            ConfigurationError: a malformed file, or a table the task
+                cannot run with (naming both files).
+        """
+        path = resolve(controller, "controller", "controller file",
+                       "--controller NAME, with_controller(NAME)")
+        data = load_toml(path, "controller file")
+        table = data.get("controller")
+        if not isinstance(table, dict):
+            raise ConfigurationError("missing [controller] table", str(path), "controller")
+        merged = {**self.controller_table, **table}
+        limits = table.get("limits")
+        if isinstance(limits, dict) and isinstance(self.controller_table.get("limits"), dict):
+            merged["limits"] = {**self.controller_table["limits"], **limits}
+        try:
+            task = type(self)(self.params, merged, self.emulator_overrides, self.source)
+        except ConfigurationError as exc:
+            raise ConfigurationError(f"{exc.message} (with the [controller] of {path})",
+                                     exc.source, exc.key) from exc
+        task.controller_file = str(path)
+        return task
 
     @property
     def name(self) -> str:
@@ -318,7 +355,11 @@ class Task(abc.ABC):
         times, the task's own :meth:`details`, and the files written."""
         robot = result.log.metadata.get("robot", {})
         robot = robot if isinstance(robot, dict) else {}
-        lines = [f"{self.name}: {self.kind}, {_robot_words(robot)}",
+        kind = result.log.metadata.get("controller")
+        where = result.log.metadata.get("controller_file")
+        by = f", {kind} controller" if kind else ""
+        by += f" ({Path(where).name})" if where else ""
+        lines = [f"{self.name}: {self.kind}, {_robot_words(robot)}{by}",
                  f"  stopped on: {result.stop}",
                  f"  ran {result.sim_time:.1f} s of robot time in {result.wall_time:.1f} s of "
                  f"wall time ({result.real_time_factor:.1f}× real time)"]

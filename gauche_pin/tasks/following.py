@@ -91,6 +91,7 @@ class FollowingTask(Task):
         c = controller.params
         log.metadata.update({
             "task": self.kind, "name": self.name, "robot": robot.describe(),
+            "controller": controller.kind, "controller_file": self.controller_file,
             "force_setpoint": c.force_setpoint, "speed": c.speed,
             "contact_threshold": c.contact_threshold, "link_period": robot.link_period,
             "duration": duration,
@@ -217,17 +218,24 @@ class FollowingTask(Task):
     def details(self, result: TaskResult) -> list[str]:
         """The force statistics of §2.5.1, beside the report's on the same
         link (:meth:`report_runs`), and the readings left out of them."""
-        s = result.stats
+        return self.force_lines(result.stats, result.log.metadata, show_value)
+
+    def force_lines(self, s: dict[str, Any], metadata: dict[str, Any],
+                    show: Callable[..., str]) -> list[str]:
+        """The lines of :meth:`details` for the statistics ``s`` of one run
+        (numbers), or of several (each number a list over the runs, shown by
+        ``show(values, unit, spec)`` as a median and a spread; see
+        :mod:`gauche_pin.tasks.batch`)."""
         if "mean_force_N" not in s:
             return []
         from .post.report import LINK_WORDS, link_of
 
-        metadata = result.log.metadata
         link = link_of(metadata)
         runs = self.report_runs()
         report = next((r for r in runs if r.link == link), None)
-        lines = [f"  contour length followed: {1e3 * s['contour_length_m']:.1f} mm, "
-                 f"{s['n_losses']} contact losses"]
+        length = show(_scaled(s["contour_length_m"], 1e3), "mm", ".1f")
+        lines = [f"  contour length followed: {length}, "
+                 f"{show(s['n_losses'], 'contact losses', 'g')}"]
         if report is not None:
             lines.append(f"  the report's figures: {report.conditions()}"
                          + _differs(report, metadata) + (f" ({report.note})" if report.note
@@ -237,8 +245,8 @@ class FollowingTask(Task):
             lines.append(f"  the report's figures are for another link ({where}): none "
                          "beside this run's")
 
-        def beside(key: str, value: float | None, unit: str) -> str:
-            ours = "n/a" if value is None else f"{value:.2f} {unit}"
+        def beside(key: str, value: Any, unit: str) -> str:
+            ours = show(value, unit, ".2f")
             ref = None if report is None else report.get(key)
             return ours + (f" (report: {ref.text})" if ref is not None else "")
 
@@ -255,15 +263,31 @@ class FollowingTask(Task):
             lines.append(f"  contour length with the force in {band['low_N']:g}-"
                          f"{band['high_N']:g} N: {beside(key, band['percent'], '%')}")
         held = s.get("n_held", 0)
-        if held:
-            lines.append(f"  left out of the force statistics: {held} samples with a held leg "
-                         f"force ({s.get('n_saturated', 0)} of them saturated counts)")
+        if np.any(np.asarray(held, dtype=float) > 0):
+            lines.append(f"  left out of the force statistics: {show(held, 'samples', 'g')} "
+                         f"with a held leg force ({show(s.get('n_saturated', 0), '', 'g')}"
+                         " of them saturated counts)")
         return lines
 
     def report_runs(self) -> tuple[ReportRun, ...]:
         """The report's own runs of this experiment, one per link, whose
         statistics the summary prints beside a run's on the same link."""
         return ()
+
+
+def show_value(value: float | None, unit: str, spec: str = ".2f") -> str:
+    """One run's statistic with its unit (``"5.17 N"``; ``"n/a"`` for None)."""
+    if value is None:
+        return "n/a"
+    text = format(value, spec)
+    return f"{text} {unit}".rstrip()
+
+
+def _scaled(value: Any, factor: float) -> Any:
+    """``value`` × ``factor``, for a number or a list of them."""
+    if isinstance(value, list | tuple):
+        return [None if v is None else v * factor for v in value]
+    return value * factor
 
 
 def _differs(report: ReportRun, metadata: dict[str, Any]) -> str:

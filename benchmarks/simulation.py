@@ -5,8 +5,10 @@ real-time factor of a 10 s contact scenario (the quickest of five runs, the
 median beside it): the wooden block of §2.5.1.2 pressed against the fixed
 tool with about 5 N (the report's contour-following set-point, §2.5) and
 slid along one face at the report's contour speed (0.04 cm/s), with the
-shared-memory link. Targets on this machine: one step ≤ 60 µs, real-time
-factor ≥ 20. Everything goes through the public API (``Emulator.advance``,
+shared-memory link; and the cost of a step in contact with every
+imperfection of a real object's surface against the ideal block's, measured
+in alternation. Targets on this machine: one step ≤ 60 µs, real-time factor
+≥ 20, the imperfections ≤ 1.3× the ideal step. Everything goes through the public API (``Emulator.advance``,
 ``PlatformDynamics.step``, ``Contact.wrench``).
 
 Usage: python benchmarks/simulation.py [--quick]
@@ -28,6 +30,7 @@ from _timing import median_us, verdict
 import gauche_pin as gp
 from gauche_pin.hardware import Emulator
 from gauche_pin.simulation.objects import PlanarObjectContact, wooden_block
+from gauche_pin.simulation.surface import Surface, SurfaceParams
 
 
 def block_contact(emulator: Emulator, penetration: float = 1.7e-3) -> PlanarObjectContact:
@@ -39,6 +42,38 @@ def block_contact(emulator: Emulator, penetration: float = 1.7e-3) -> PlanarObje
     z0 = emulator.geometry.nominal_pose.translation[2]
     tool = np.array([0.0, -0.020 - r_tool + penetration, z0 + 0.015])
     return PlanarObjectContact(outline, tool, r_tool=r_tool)
+
+
+REALISM = SurfaceParams(roughness=3e-5, waviness=5e-5, chips=20.0, steps=10.0,
+                        friction_variation=0.2, static_ratio=1.3, magnet_edges=(0, 1),
+                        magnet_force=1.0, seed=1)
+"""Every imperfection of a surface at once (issue 11), magnets on the face
+the tool presses."""
+
+
+def realism_cost(n: int, rep: int) -> tuple[float, float]:
+    """(ideal, realistic) median cost of one emulator step in contact [µs],
+    the two measured in alternation so that a noisy neighbour hits both."""
+    emus = []
+    for surface in (None, REALISM):
+        emu = Emulator.from_preset("shared_memory")
+        contact = block_contact(emu)
+        if surface is not None:
+            contact = PlanarObjectContact(contact.outline, contact.tool_position,
+                                          r_tool=contact.r_tool,
+                                          surface=Surface(contact.outline, surface))
+        emu.add_contact(contact)
+        emu.advance(0.2)
+        assert contact.info.active
+        emus.append(emu)
+    batch = 100
+    dt = emus[0].params.physics_dt
+    samples: tuple[list[float], list[float]] = ([], [])
+    for _ in range(rep):
+        for k, emu in enumerate(emus):
+            samples[k].append(median_us(lambda e=emu: e.advance(batch * dt),
+                                        number=max(n // batch, 1), repeat=3) / batch)
+    return statistics.median(samples[0]), statistics.median(samples[1])
 
 
 def scenario(emulator: Emulator, duration: float) -> tuple[float, float]:
@@ -86,6 +121,8 @@ def main(argv: list[str] | None = None) -> int:
     contact_only = median_us(lambda: contact.wrench(emu.dynamics.T, emu.dynamics.twist_world,
                                                      dt), number=n, repeat=rep)
 
+    ideal, real = realism_cost(n, rep)
+
     runs = []
     for _ in range(1 if args.quick else 5):  # a fresh emulator each time; the median run
         emu = Emulator.from_preset("shared_memory")
@@ -105,6 +142,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  emulator step, in contact            {contact_emu:8.1f} µs   target ≤ 60 µs  "
           f"{verdict(contact_emu, 60.0)}")
     print(f"  of which the contact wrench          {contact_only:8.1f} µs")
+    print(f"  in contact, ideal block / with every imperfection (texture, friction map, "
+          f"static friction, magnet): {ideal:.1f} / {real:.1f} µs = {real / ideal:.2f}×   "
+          f"target ≤ 1.30×  {verdict(real / ideal, 1.30)}")
     print(f"  {duration:g} s contact scenario (shared memory link, FK + Jinv per tick), "
           f"quickest of {len(runs)} runs (median {statistics.median(walls):.2f} s, "
           f"slowest {walls[-1]:.2f} s):")

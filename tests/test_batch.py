@@ -117,3 +117,19 @@ def test_the_single_runs_summary_is_unchanged_by_the_batchs_formatting():
     text = task.summary(result)
     assert "[" not in text.split("written")[0]
     assert f"{1e3 * result.stats['contour_length_m']:.1f} mm, " in text
+
+
+def test_a_batch_that_may_not_fit_on_the_disk_is_refused_first(tmp_path, monkeypatch):
+    import shutil
+
+    from gauche_pin.tasks.batch import batch_disk
+
+    task = load_task("contour_wood")
+    one = batch_disk(task)
+    assert one == int((1200 / 0.016 + 1) * 700 + 3_000_000)  # 1200 s of 16 ms rows, figures
+    usage = shutil.disk_usage(tmp_path)
+    monkeypatch.setattr(shutil, "disk_usage",
+                        lambda path: usage._replace(free=int(2.5 * one)))
+    with pytest.raises(OutputPathError, match="3 episodes may write about"):
+        run_seeds(task, 3, out=tmp_path / "b", jobs=1)
+    assert list((tmp_path / "b").iterdir()) == []

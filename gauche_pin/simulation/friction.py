@@ -16,7 +16,11 @@ physics step, for a point in contact with the friction limit L = μ·F_n [N]:
   and the damper drops out. When only the damper pushed it over the limit the
   anchor stays;
 * when ``L = 0`` (no normal force) the anchor is released and the next
-  contact re-anchors at its first point.
+  contact re-anchors at its first point;
+* **static friction** (one slot, :meth:`BristleFriction.update_point`'s
+  ``static_limit``): a stuck slot holds up to μ_s·F_n > μ·F_n, then slips
+  at μ·F_n until its force falls back to μ·F_n, when it sticks again. With a
+  compliance in the loop this is stick-slip at low speed.
 
 Energy (the element never creates it). The stored energy is
 ``U = Σ ½ k_t |s|²`` [J] (:meth:`BristleFriction.energy`). While stuck the
@@ -85,12 +89,14 @@ class BristleFriction:
         self._anchor = self._state[:, :3]
         self._s = self._state[:, 3:]
         self._attached = np.zeros(self.n_points, dtype=bool)
+        self._slipping = [False] * self.n_points  # slipped on the last update (update_point)
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
         """Release every anchor (stored energy 0)."""
         self._attached[:] = False
         self._s[:] = 0.0
+        self._slipping = [False] * self.n_points
 
     @property
     def attached(self) -> np.ndarray:
@@ -233,17 +239,25 @@ class BristleFriction:
         limit: float,
         normal: tuple[float, float, float] | None = None,
         rebase: tuple[float, float, float] | None = None,
+        static_limit: float | None = None,
     ) -> tuple[float, float, float, bool]:
         """Float fast path of :meth:`update` for slot ``i`` alone (the other
         slots are untouched). Inputs are trusted (validated by the caller).
 
         Args:
             i: the slot.
-            position, velocity, limit, normal: as one row of :meth:`update`.
+            position, velocity, limit, normal: as one row of :meth:`update`;
+                ``limit`` is the kinetic limit μ·F_n [N].
             rebase: if given, the anchor is then moved so that the deflection
                 is kept relative to this new contact position [m] (the contact
                 point migrated over the other body without slipping, e.g. a
                 tool rolling round a corner).
+            static_limit: μ_s·F_n ≥ ``limit`` [N]: a stuck slot holds until
+                its force exceeds this, then slips at ``limit`` and sticks
+                again once its force falls to ``limit`` (stick-slip). None:
+                ``limit`` (one coefficient). Passive too: a break moves the
+                anchor towards the point, from |s| ≤ μ_s·F_n/k_t to
+                μ·F_n/k_t.
 
         Returns:
             (F_x, F_y, F_z) force on the point [N] and whether it slides.
@@ -253,6 +267,7 @@ class BristleFriction:
             if self._attached[i]:
                 self._attached[i] = False
                 state[i] = 0.0
+            self._slipping[i] = False
             return 0.0, 0.0, 0.0, False
         x0, x1, x2 = position
         if self._attached[i]:
@@ -271,7 +286,8 @@ class BristleFriction:
         k, c = self.k_t, self.c_t
         g0, g1, g2 = k * s0 + c * v0, k * s1 + c * v1, k * s2 + c * v2
         g = math.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
-        if g <= limit:
+        hold = limit if static_limit is None or self._slipping[i] else static_limit
+        if g <= hold:
             f0, f1, f2, slip = -g0, -g1, -g2, False
         else:
             r = limit / g
@@ -281,6 +297,7 @@ class BristleFriction:
         if rebase is not None:
             x0, x1, x2 = rebase
         state[i] = (x0 - s0, x1 - s1, x2 - s2, s0, s1, s2)
+        self._slipping[i] = slip
         return f0, f1, f2, slip
 
     def point_energy(self, i: int) -> float:

@@ -53,6 +53,7 @@ from ..kinematics._kernels import pose_matrix_fast
 from .contact import NO_CONTACT, Contact
 from .friction import BristleFriction
 from .outline import Closest, Outline, PrismPoint, contactor_coil, flat_spanner, wooden_block
+from .surface import Surface
 
 __all__ = [
     "Closest",
@@ -79,6 +80,10 @@ class PlanarObjectContact(Contact):
         k_t: tangential (bristle) stiffness [N/m], default 2e4.
         c_t: tangential damping [N·s/m]; default 490 = critical for 3 kg,
             2√(k_t·3 kg), which keeps the stepped slip/stick discretely passive.
+        surface: the object's imperfections (a
+            :class:`~gauche_pin.simulation.surface.Surface` of ``outline``:
+            texture, friction map, static friction, magnets); None, or one
+            with none, is the ideal outline (the same arithmetic as without).
 
     The sign conventions and features are in the module doc. State: the
     friction anchor and the tool's contact point; :meth:`reset` clears them.
@@ -93,12 +98,18 @@ class PlanarObjectContact(Contact):
         c_n: float = 343.0,
         k_t: float = 2e4,
         c_t: float = 490.0,
+        surface: Surface | None = None,
     ) -> None:
         super().__init__()
         if not isinstance(outline, Outline):
             raise ConfigurationError(f"outline must be an Outline, got {type(outline).__name__}",
                                      key="outline")
+        if surface is not None and (not isinstance(surface, Surface)
+                                    or surface.outline is not outline):
+            raise ConfigurationError("surface must be a Surface of this outline",
+                                     key="surface")
         self.outline = outline
+        self.surface = None if surface is None or surface.params.is_ideal else surface
         self.tool_position = readonly(as_array(tool_position, "tool_position", (3,)))
         self.r_tool = as_positive(r_tool, "r_tool")
         self.k_n = as_positive(k_n, "k_n")
@@ -106,6 +117,15 @@ class PlanarObjectContact(Contact):
         self.friction = BristleFriction(1, as_positive(k_t, "k_t"), as_positive(c_t, "c_t",
                                                                       allow_zero=True))
         self._tool = tuple(self.tool_position.tolist())
+        # How far beyond the ideal outline's box the tool may still feel the
+        # object: its radius, the texture's height, a magnet's reach.
+        reach = self.r_tool
+        if self.surface is not None:
+            reach += float(np.abs(self.surface.height).max())
+            if self.surface.has_magnets:
+                reach += 10.0 * self.surface.params.magnet_range
+        self._reach = reach
+        self._static = 1.0 if self.surface is None else self.surface.params.static_ratio
         self._b: tuple[float, float, float] | None = None  # tool point stuck on, world [m]
         self._pen = 0.0
 
@@ -125,8 +145,9 @@ class PlanarObjectContact(Contact):
         (r00, r01, r02, tx), (r10, r11, r12, ty), (r20, r21, r22, tz), _ = \
             pose_matrix_fast(T).tolist()
         dx, dy, dz = (p - q for p, q in zip(self._tool, (tx, ty, tz), strict=True))
-        d = self.outline._prism(r00 * dx + r10 * dy + r20 * dz, r01 * dx + r11 * dy + r21 * dz,
-                                r02 * dx + r12 * dy + r22 * dz)[0]
+        shape = self.outline if self.surface is None else self.surface
+        d = shape._prism(r00 * dx + r10 * dy + r20 * dz, r01 * dx + r11 * dy + r21 * dz,
+                         r02 * dx + r12 * dy + r22 * dz)[0]
         return self.r_tool - d
 
     def _no_contact(self) -> np.ndarray:
@@ -149,13 +170,22 @@ class PlanarObjectContact(Contact):
         Y = r01 * dx + r11 * dy + r21 * dz
         Z = r02 * dx + r12 * dy + r22 * dz
         xmin, xmax, ymin, ymax = ol._bbox
-        if (X < xmin - r or X > xmax + r or Y < ymin - r or Y > ymax + r
-                or Z < ol.z_min - r or Z > ol.z_max + r):
+        m = self._reach
+        if (X < xmin - m or X > xmax + m or Y < ymin - m or Y > ymax + m
+                or Z < ol.z_min - m or Z > ol.z_max + m):
             return self._no_contact()
-        d, nx, ny, nz, Qx, Qy, Qz, feature, mu = ol._prism(X, Y, Z)
+        surface = self.surface
+        if surface is None:
+            d, nx, ny, nz, Qx, Qy, Qz, feature, mu = ol._prism(X, Y, Z)
+            pull = 0.0
+        else:
+            d, nx, ny, nz, Qx, Qy, Qz, feature, mu = surface._prism(X, Y, Z)
+            pull = surface.magnet_pull(feature, d - r)
         pen = r - d
         if pen <= 0.0:
-            return self._no_contact()
+            if pull == 0.0:
+                return self._no_contact()
+            return self._pull_only(H, pull, nx, ny, nz, Qx, Qy, Qz)
         # World normal (object → tool) and contact point.
         Nx = r00 * nx + r01 * ny + r02 * nz
         Ny = r10 * nx + r11 * ny + r12 * nz
@@ -179,16 +209,33 @@ class PlanarObjectContact(Contact):
                r02 * ex + r12 * ey + r22 * ez)
         vel = (-(r00 * ux + r10 * uy + r20 * uz), -(r01 * ux + r11 * uy + r21 * uz),
                -(r02 * ux + r12 * uy + r22 * uz))  # tool relative to object, platform
+        static = None if self._static == 1.0 else self._static * mu * fn
         f0, f1, f2, sliding = self.friction.update_point(0, pos, vel, mu * fn, (nx, ny, nz),
-                                                         (Qx, Qy, Qz))
+                                                         (Qx, Qy, Qz), static)
         self._b = (cx, cy, cz) if fn > 0.0 else None
         # Force on the platform: −fn·N (the tool pushes the object away) minus
         # the friction on the tool, rotated to world.
-        Fx = -fn * Nx - (r00 * f0 + r01 * f1 + r02 * f2)
-        Fy = -fn * Ny - (r10 * f0 + r11 * f1 + r12 * f2)
-        Fz = -fn * Nz - (r20 * f0 + r21 * f1 + r22 * f2)
+        # A magnet pulls the object towards the tool (+N).
+        Fx = (pull - fn) * Nx - (r00 * f0 + r01 * f1 + r02 * f2)
+        Fy = (pull - fn) * Ny - (r10 * f0 + r11 * f1 + r12 * f2)
+        Fz = (pull - fn) * Nz - (r20 * f0 + r21 * f1 + r22 * f2)
         self._pen = pen
         self._set_info((cx, cy, cz), (Fx, Fy, Fz), (-Nx, -Ny, -Nz), fn,
                        math.sqrt(f0 * f0 + f1 * f1 + f2 * f2), pen, sliding, feature, mu)
         return np.array((Fx, Fy, Fz, ay * Fz - az * Fy, az * Fx - ax * Fz, ax * Fy - ay * Fx))
 
+
+    def _pull_only(self, H: np.ndarray, pull: float, nx: float, ny: float, nz: float,
+                   Qx: float, Qy: float, Qz: float) -> np.ndarray:
+        """The wrench of a magnet's pull across a gap: no contact (the info
+        says so, and the friction is released), a force ``pull`` [N] on the
+        object towards the tool at the nearest surface point."""
+        self._no_contact()
+        (r00, r01, r02, _), (r10, r11, r12, _), (r20, r21, r22, _), _ = H.tolist()
+        Nx = r00 * nx + r01 * ny + r02 * nz
+        Ny = r10 * nx + r11 * ny + r12 * nz
+        Nz = r20 * nx + r21 * ny + r22 * nz
+        ax, ay, az = r00 * Qx + r01 * Qy + r02 * Qz, r10 * Qx + r11 * Qy + r12 * Qz, \
+            r20 * Qx + r21 * Qy + r22 * Qz
+        Fx, Fy, Fz = pull * Nx, pull * Ny, pull * Nz
+        return np.array((Fx, Fy, Fz, ay * Fz - az * Fy, az * Fx - ax * Fz, ax * Fy - ay * Fx))

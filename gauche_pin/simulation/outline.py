@@ -297,6 +297,14 @@ class Outline:
         """Hot path of :meth:`prism_distance` on floats. On a rim μ blends the
         edge's and the cap's with the normal's elevation, continuously."""
         sd, qx, qy, nx, ny, edge, _, mu = self._closest(X, Y)
+        return self._prism_from(sd, qx, qy, nx, ny, edge, mu, X, Y, Z)
+
+    def _prism_from(self, sd: float, qx: float, qy: float, nx: float, ny: float, edge: int,
+                    mu: float, X: float, Y: float, Z: float
+                    ) -> tuple[float, float, float, float, float, float, float, int, float]:
+        """:meth:`_prism` from the in-plane answer of :meth:`_closest` (signed
+        distance, nearest point, outward normal, edge, μ), which a textured
+        surface (:mod:`gauche_pin.simulation.surface`) adjusts first."""
         zlo, zhi = self.z_min, self.z_max
         if Z > zhi:
             hz, zc, sz = Z - zhi, zhi, 1.0

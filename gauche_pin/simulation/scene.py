@@ -25,6 +25,14 @@ import numpy as np
 from .._config import Params, param
 from ..errors import ConfigurationError
 from .outline import OUTLINES, Outline
+from .surface import SurfaceParams
+
+_PLATFORM_MASS = 3.0
+"""[kg] The moving mass the contact's passivity bounds are set for (the
+platform and the legs' tips, about 3 kg)."""
+
+_PHYSICS_DT = 1e-3
+"""[s] The physics step those bounds assume (the emulator's default)."""
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..geometry import Geometry
@@ -58,6 +66,9 @@ class Scene(abc.ABC):
         out: dict[str, Any] = {"kind": self.kind}
         for f in dataclasses.fields(self):  # type: ignore[arg-type]
             value = getattr(self, f.name)
+            if dataclasses.is_dataclass(value) and not isinstance(value, type):
+                value = {k: list(v) if isinstance(v, tuple) else v
+                         for k, v in dataclasses.asdict(value).items()}
             out[f.name] = list(value) if isinstance(value, tuple) else value
         return out
 
@@ -96,9 +107,30 @@ class ObjectScene(Scene, Params):
         object: the object, a name of :data:`~gauche_pin.simulation.outline.OUTLINES`
             (``"contactor_coil"``, ``"wooden_block"``, ``"flat_spanner"``).
         tool_position: (3,) the tool tip's centre, base frame [m].
-        r_tool: radius of the tool's tip [m] (a grinder's, §2.5.1).
-        tool_stiffness: normal stiffness of the tool and its holder [N/m]
-            (§2.5.1: the holder is compliant; 2e4 N/m is 0.25 mm at 5 N).
+        r_tool: radius of the tool's tip [m] (a grinder's, §2.5.1). Larger
+            than the platform's deflection under the preload it rolls round
+            convex corners without losing contact; the report says contact
+            loss is certain there (§2.5.1.1: "de nombreux points anguleux où
+            l'on est assuré de la perte de contact").
+        tool_stiffness: normal stiffness of the tool's holder [N/m]
+            (§2.5.1: "un ensemble de liaison relativement souple : même dans
+            le cas de force de contact faible on a pu observer des
+            déformations non négligeables"; 2e4 N/m is 0.25 mm at 5 N).
+        holder_damping: the holder's normal damping [N·s/m].
+        holder_lateral_stiffness: its stiffness across the normal [N/m].
+        holder_lateral_damping: its damping across the normal [N·s/m].
+        surface: the object's imperfections
+            (:class:`~gauche_pin.simulation.surface.SurfaceParams`: texture,
+            friction map, static friction, magnets); none by default.
+
+    **The holder** is massless and in series with a rigid contact, so it is
+    the contact's compliance: the tool deflects by F_n/``tool_stiffness``
+    along the normal and, while the contact sticks, by
+    F_t/``holder_lateral_stiffness`` across it (the penalty and bristle
+    springs of :class:`~gauche_pin.simulation.objects.PlanarObjectContact`).
+    The dampings must keep the stepped contact passive for the platform's
+    3 kg: c_n below the explicit limit, c_t + k_t·dt ≥ 2√(k_t·3 kg) (see
+    :mod:`gauche_pin.simulation.friction`); the defaults do.
     """
 
     kind: ClassVar[str] = "object"
@@ -106,9 +138,21 @@ class ObjectScene(Scene, Params):
     tool_position: tuple[float, float, float] = param(unit="m")
     r_tool: float = param(2e-3, unit="m", gt=0.0, le=0.02)
     tool_stiffness: float = param(2e4, unit="N/m", ge=1e2, le=1e7)
+    holder_damping: float = param(343.0, unit="N·s/m", ge=0.0, le=1e4)
+    holder_lateral_stiffness: float = param(2e4, unit="N/m", ge=1e2, le=1e7)
+    holder_lateral_damping: float = param(490.0, unit="N·s/m", ge=0.0, le=1e4)
+    surface: SurfaceParams = dataclasses.field(default_factory=SurfaceParams)
 
     def check(self) -> None:
         check_object(self.object)
+        m = _PLATFORM_MASS
+        k, c = self.holder_lateral_stiffness, self.holder_lateral_damping
+        need = 2.0 * (k * m) ** 0.5 - k * _PHYSICS_DT
+        if c < need:
+            raise ConfigurationError(
+                f"must be at least 2√(k_t·{m:g} kg) − k_t·dt = {need:.4g} N·s/m for the "
+                f"stepped contact to stay passive (holder_lateral_stiffness = {k:g} N/m), got "
+                f"{c!r}", key="holder_lateral_damping")
 
     @property
     def outline(self) -> Outline:
@@ -117,9 +161,14 @@ class ObjectScene(Scene, Params):
 
     def contacts(self, geometry: Geometry) -> tuple[Contact, ...]:
         from .objects import PlanarObjectContact
+        from .surface import Surface
 
-        return (PlanarObjectContact(self.outline, np.array(self.tool_position),
-                                    r_tool=self.r_tool, k_n=self.tool_stiffness),)
+        outline = self.outline
+        surface = None if self.surface.is_ideal else Surface(outline, self.surface)
+        return (PlanarObjectContact(outline, np.array(self.tool_position), r_tool=self.r_tool,
+                                    k_n=self.tool_stiffness, c_n=self.holder_damping,
+                                    k_t=self.holder_lateral_stiffness,
+                                    c_t=self.holder_lateral_damping, surface=surface),)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -32,6 +32,7 @@ import json
 import math
 import multiprocessing
 import os
+import shutil
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -40,10 +41,10 @@ from typing import Any
 import numpy as np
 
 from .._outputs import clear_earlier_run, output_folder, record_run
-from ..errors import ConfigurationError, MemoryLimitError
+from ..errors import ConfigurationError, MemoryLimitError, OutputPathError
 from .base import Task
 
-__all__ = ["BatchResult", "Episode", "batch_memory", "run_seeds", "spread"]
+__all__ = ["BatchResult", "Episode", "batch_disk", "batch_memory", "run_seeds", "spread"]
 
 MAX_SEEDS = 1000
 """The most episodes one batch runs."""
@@ -195,6 +196,20 @@ def batch_memory(task: Task, jobs: int) -> int:
     return int(jobs * rows * _LOG_COLUMNS * 8 * _LOG_OVERHEAD)
 
 
+_LOG_BYTES_PER_ROW = 700
+"""Bytes of ``log.csv`` per control cycle (a contour run's: about 640)."""
+
+_FIGURE_BYTES = 3_000_000
+"""An upper bound of a run's figures and JSON files [B]."""
+
+
+def batch_disk(task: Task) -> int:
+    """Estimated disk space one episode may write [B]: its log at most
+    ``max_time`` long, and its figures."""
+    rows = float(task.params.max_time) / float(task.emulator_params.link_period) + 1.0
+    return int(rows * _LOG_BYTES_PER_ROW + _FIGURE_BYTES)
+
+
 def _episode(task: Task, seed: int, folder: str | None) -> Episode:
     """One episode in a worker (a module-level function: it is pickled)."""
     one = task.replace(seed=seed)
@@ -236,7 +251,8 @@ def run_seeds(task: Task, count: int, *, out: str | Path | None = None, jobs: in
         ConfigurationError: a bad ``count`` or ``jobs``.
         MemoryLimitError: ``jobs`` episodes at once would need more than
             the limit (checked before any starts; fewer jobs may fit).
-        OutputPathError: ``out`` cannot take the batch.
+        OutputPathError: ``out`` cannot take the batch, or has less free
+            space than the episodes may write (:func:`batch_disk`).
     """
     if isinstance(count, bool) or not isinstance(count, int) or not 1 <= count <= MAX_SEEDS:
         raise ConfigurationError(f"must be a whole number of episodes in [1, {MAX_SEEDS}], got "
@@ -258,6 +274,13 @@ def run_seeds(task: Task, count: int, *, out: str | Path | None = None, jobs: in
                                "run fewer at once (--jobs), or shorten max_time")
     folder = None if out is None else output_folder(out, overwrite=overwrite)
     if folder is not None:
+        disk = count * batch_disk(task)
+        free = shutil.disk_usage(folder).free
+        if disk > free:
+            raise OutputPathError(str(folder), f"{count} episodes may write about "
+                                  f"{disk / 1e6:.0f} MB (at most max_time of log each) and "
+                                  f"{free / 1e6:.0f} MB are free there; free some space, run "
+                                  "fewer seeds, or shorten max_time")
         clear_earlier_run(folder)
     seeds = [int(task.params.seed) + k for k in range(count)]
     paths: dict[int, str | None] = {s: None for s in seeds}

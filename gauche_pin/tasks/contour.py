@@ -32,6 +32,7 @@ from ..geometry import Geometry
 from ..hardware.interface import Robot
 from ..simulation.outline import OUTLINES
 from ..simulation.scene import ObjectScene, check_object
+from ..simulation.surface import Surface, SurfaceParams
 from .base import TaskParams
 from .following import FollowingTask, tool_on_object
 from .hooks.linefit import LineFit
@@ -170,8 +171,14 @@ class ContourParams(TaskParams):
             normal is used [m].
         line_fit_points: points the line needs first.
         r_tool: radius of the tool's tip [m] (a grinder's, §2.5.1).
-        tool_stiffness: normal stiffness of the tool and its holder [N/m]
+        tool_stiffness: normal stiffness of the tool's holder [N/m]
             (§2.5.1: the holder is compliant; 2e4 N/m is 0.25 mm at 5 N).
+        holder_damping, holder_lateral_stiffness, holder_lateral_damping:
+            the rest of the holder (see
+            :class:`~gauche_pin.simulation.scene.ObjectScene`).
+        surface: the object's imperfections, TOML table ``[task.surface]``
+            (:class:`~gauche_pin.simulation.surface.SurfaceParams`); its
+            ``seed`` defaults to the run's.
 
     And those of :class:`~gauche_pin.tasks.base.TaskParams` (name,
     preset, seed, max_time, calibration).
@@ -190,10 +197,21 @@ class ContourParams(TaskParams):
     line_fit_points: int = param(25, ge=3)
     r_tool: float = param(2e-3, unit="m", gt=0.0, le=0.02)
     tool_stiffness: float = param(2e4, unit="N/m", ge=1e2, le=1e7)
+    holder_damping: float = param(343.0, unit="N·s/m", ge=0.0, le=1e4)
+    holder_lateral_stiffness: float = param(2e4, unit="N/m", ge=1e2, le=1e7)
+    holder_lateral_damping: float = param(490.0, unit="N·s/m", ge=0.0, le=1e4)
+    surface: SurfaceParams = dataclasses.field(default_factory=SurfaceParams)
 
     def check(self) -> None:
         super().check()
         check_object(self.object)
+        try:  # the holder's passivity bound and the magnet edges, named as task keys
+            Surface(OUTLINES[self.object](), self.surface)
+            self._scene((0.0, 0.0, 0.0))
+        except ConfigurationError as exc:
+            key = exc.key if exc.key is None or exc.key.startswith("holder") \
+                else f"surface.{exc.key}"
+            raise ConfigurationError(exc.message, key=key) from exc
         outline = OUTLINES[self.object]()
         if not outline.z_min <= self.tool_height <= outline.z_max:
             raise ConfigurationError(
@@ -205,6 +223,16 @@ class ContourParams(TaskParams):
                 f"must be outside the {self.object} by more than the tool's radius "
                 f"{self.r_tool} m (it is {inside:.4g} m from the outline), got {self.start!r}",
                 key="start")
+
+    def _scene(self, tool: tuple[float, float, float]) -> ObjectScene:
+        """The scene of these keys with the tool at ``tool`` (base frame) [m];
+        the surface's realisation is the run's seed unless it gives one."""
+        surface = self.surface
+        if surface.seed is None:
+            surface = dataclasses.replace(surface, seed=self.seed)
+        return ObjectScene(self.object, tool, self.r_tool, self.tool_stiffness,
+                           self.holder_damping, self.holder_lateral_stiffness,
+                           self.holder_lateral_damping, surface)
 
 
 class ContourTask(FollowingTask):
@@ -218,7 +246,8 @@ class ContourTask(FollowingTask):
         the object's frame, the platform at its nominal pose."""
         p = self.params
         tool = geometry.nominal_pose.act(np.array([*p.start, p.tool_height]))
-        return ObjectScene(p.object, tuple(tool.tolist()), p.r_tool, p.tool_stiffness)
+        x, y, z = tool.tolist()
+        return p._scene((x, y, z))
 
     def tool_position(self, robot: Robot) -> np.ndarray:
         """Where the operator put the tool, base frame [m] (the scene's)."""

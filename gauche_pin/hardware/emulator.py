@@ -19,8 +19,10 @@ Each physics step (1 ms by default):
 4. the closed-loop dynamics advance; a jack's servo stalls at 97 % of
    150 daN, its overload clutch slips at 150 daN (flagged per leg in the next
    :class:`Reading`: ``stalled``, ``slipped``);
-5. at every link period the sensors are sampled; the sample becomes
-   readable ``link_latency`` later, and subscribers get the true state.
+5. at every link period the sensors are sampled (a leg's force noise grows
+   with the speed its servo drove over the step, ``force_noise_moving``);
+   the sample becomes readable ``link_latency`` later, and subscribers get
+   the true state.
 
 A numerical blow-up of the physics raises
 :class:`~gauche_pin.errors.SimulationDivergedError` (the parameters are
@@ -365,7 +367,8 @@ class Emulator(Robot):
         ``quantize_forces``) and that table."""
         dyn = self.dynamics
         lengths, length_counts = self.lengths.read(dyn.rho)
-        used, force_counts, saturated = self.forces.sample(dyn.leg_forces)
+        # The jacks' motors add noise while their servos drive them (force_noise_moving).
+        used, force_counts, saturated = self.forces.sample(dyn.leg_forces, dyn.drive_speeds)
         table = self.forces.calibration
         forces = table.convert(used)
         stalled, slipped = self._stalled_seen, self._slipped_seen

@@ -30,6 +30,11 @@ field(s)                         fault, report section
 ``force_noise``                  reading noise of the gauges and their ADC
                                  (an assumption: the report quotes only the
                                  larger errors of §2.4.1)
+``force_noise_moving``           extra reading noise of a leg while its jack
+                                 is driven: the motors and their switching
+                                 drives ("variateurs de vitesse à
+                                 découpage", §2.3); magnitude inferred,
+                                 bounded by §2.4.1's thresholds
 ``glitch_rate``,                 ~5 % of readings wrong by 20-30 counts, on
 ``glitch_counts``                all sensors, §2.4.1
 ``saturation_rate``              occasional ADC saturation, §2.4.1
@@ -70,6 +75,7 @@ must equal it.
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 from typing import Any
 
@@ -78,6 +84,9 @@ from ..errors import ConfigurationError
 from ..spec import LegSpec
 
 __all__ = ["DEFAULT_PRESET", "PRESETS", "EmulatorParams", "check_against_legs", "preset"]
+
+_NOISE_MAX = 4.0  # [counts]: the reading noise's largest total std, §2.4.1's 20 counts / 5
+
 
 @dataclasses.dataclass(frozen=True)
 class EmulatorParams(Params):
@@ -106,6 +115,34 @@ class EmulatorParams(Params):
         force_offset_spread: spread (uniform ±) of the true offsets b_i [N].
         force_nonlinearity: gauge non-linearity, fraction of full scale.
         force_noise: standard deviation of the force reading noise [counts].
+        force_noise_moving: extra standard deviation of a leg's force
+            reading noise while its jack is driven [counts], at the jacks'
+            full speed; a leg driven at speed v has a noise of standard
+            deviation √(force_noise² + (force_noise_moving·s)²) with
+            s = min(1, |v|/legs.max_speed), and a leg at rest keeps
+            ``force_noise``. The speed is the one the jack's servo drives
+            (``TruthState.jack_speeds``: 0 for a stalled jack; a clutch slip
+            turns no motor). Why it exists: §2.3 drives the jacks through
+            "variateurs de vitesse à découpage" (switching, PWM, speed
+            drives), whose switching and the motors' brushes couple into
+            the strain-gauge signal of "2mV/V" while they run. Why scaled by
+            the speed: the drive's duty cycle, so the current it chops, and
+            the motor's commutation rate grow with the speed it is set to;
+            linear is the simplest law that is 0 at rest and needs no
+            threshold parameter. The magnitude is **inferred**: the report
+            measures no noise while moving. Its bound is §2.4.1's: a reading
+            is "erronée" when it is off by more than "20 unité capteur"
+            ("environ 3N"), about 5 % of readings are, and at "30 unité"
+            "le % d'erreur tombe à zéro"; those ~5 % are the glitches
+            (``glitch_rate``), so the Gaussian noise must add none of them.
+            With its total standard deviation √(force_noise² +
+            force_noise_moving²) at most 4 counts, 20 counts are 5σ:
+            P(|n| > 20) ≈ 5.7e-7 per value, about 0.02 false errors over the
+            table's 5000 readings of 6 sensors, and 30 counts are 7.5σ
+            (≈ 6e-14). So 0 ≤ force_noise_moving ≤ 4 counts (declared) and,
+            when it is not 0, √(force_noise² + force_noise_moving²) ≤ 4
+            (checked, naming this key). 0 (every preset) draws no extra
+            random number, so the presets' runs are unchanged.
         glitch_rate: probability that a reading has one wrong force value.
         glitch_counts: (min, max) size of a glitch [counts], random sign; at
             most half the force ADC's range (checked with the legs).
@@ -132,6 +169,7 @@ class EmulatorParams(Params):
     force_offset_spread: float = param(0.0, unit="N", ge=0.0)
     force_nonlinearity: float = param(0.0, ge=0.0, lt=0.01)
     force_noise: float = param(0.0, unit="counts", ge=0.0)
+    force_noise_moving: float = param(0.0, unit="counts", ge=0.0, le=_NOISE_MAX)
     glitch_rate: float = param(0.0, ge=0.0, le=1.0)
     glitch_counts: tuple[int, int] = param((21, 30), unit="counts", gt=0)
     saturation_rate: float = param(0.0, ge=0.0, le=1.0)
@@ -226,6 +264,15 @@ def _check(p: EmulatorParams) -> None:
     if not lo <= hi:
         raise ConfigurationError(f"must be (min, max) with min ≤ max, got {p.glitch_counts!r}",
                                  key="glitch_counts")
+    if p.force_noise_moving:
+        total = math.hypot(p.force_noise, p.force_noise_moving)
+        if total > _NOISE_MAX:
+            raise ConfigurationError(
+                f"the total reading noise of a jack at full speed, √(force_noise² + "
+                f"force_noise_moving²) = {total:.6g} counts, must be ≤ {_NOISE_MAX:g} counts "
+                f"(§2.4.1: no Gaussian reading off by the 20 counts of an error); got "
+                f"force_noise_moving = {p.force_noise_moving!r} with force_noise = "
+                f"{p.force_noise!r}", key="force_noise_moving")
     # Times are counted in physics steps: they must be whole numbers of them.
     dt = p.physics_dt
     if p.link_period < dt:

@@ -11,8 +11,14 @@ force f (tension positive) to the count mes is::
 
 with per-sensor true coefficients a_i = a·(1 + ε_i), b_i (§2.4.2's
 f_i = a_i·mes_i + b_i), unknown to controllers until calibrated. |h| ≤ 1 on
-[−1, 1], so the non-linearity is at most NL of full scale. Then, per
-reading (§2.4.1):
+[−1, 1], so the non-linearity is at most NL of full scale. The noise is
+Gaussian and independent per leg and reading, of standard deviation
+``force_noise`` on a leg at rest and √(force_noise² + (force_noise_moving·s)²)
+on a leg whose jack is driven at speed v, s = min(1, |v|/legs.max_speed): the
+jacks' motors and switching drives (§2.3) add noise while they run (the
+emulator passes the speeds its servos drove over the last physics step).
+With ``force_noise_moving`` 0, or every jack at rest, the noise is drawn
+exactly as without it. Then, per reading (§2.4.1):
 
 * with probability ``glitch_rate`` one sensor, chosen uniformly, is off by
   ``glitch_counts`` (uniform integers, random sign): about 5 % of readings
@@ -81,10 +87,14 @@ class ForceSensors:
         """The sensors' true (a_i, b_i), as a table."""
         return ForceCalibration(self.true_gains, self.true_offsets)
 
-    def counts(self, forces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(mes as float counts before rounding, integer counts) of one reading.
+    def counts(self, forces: np.ndarray, speeds: np.ndarray | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """(mes as float counts before rounding, integer counts) of one reading
+        of the true leg forces ``forces`` [N], the jacks driven at ``speeds``
+        [m/s] (None: at rest).
 
-        Glitches and saturation are drawn here, from the emulator's generator.
+        Noise, glitches and saturation are drawn here, from the emulator's
+        generator.
         """
         p = self.params
         fs = self.legs.sensor_range
@@ -94,7 +104,14 @@ class ForceSensors:
             f = f + p.force_nonlinearity * fs * _H_SCALE * (x * x * x - x)
         mes = (f - self.true_offsets) / self.true_gains
         rng = self.rng
-        out = mes + rng.normal(0.0, p.force_noise, 6) if p.force_noise else mes.copy()
+        moving = self._moving_noise(speeds) if p.force_noise_moving else None
+        if moving is not None:  # some jack runs: one draw, per-leg deviations
+            sigma = np.sqrt(p.force_noise * p.force_noise + moving * moving)  # [counts]
+            out = mes + sigma * rng.standard_normal(6)
+        elif p.force_noise:
+            out = mes + rng.normal(0.0, p.force_noise, 6)
+        else:
+            out = mes.copy()
         counts = np.rint(out)
         if p.glitch_rate and rng.random() < p.glitch_rate:
             i = int(rng.integers(6))
@@ -109,23 +126,38 @@ class ForceSensors:
         np.clip(counts, self.lo, self.hi, out=counts)
         return out, counts.astype(np.int64)
 
+    def _moving_noise(self, speeds: np.ndarray | None) -> np.ndarray | None:
+        """(6,) the extra noise deviations force_noise_moving·min(1, |v|/v_max)
+        [counts] of jacks driven at ``speeds`` [m/s], or None when none runs."""
+        if speeds is None:
+            return None
+        p = self.params
+        extra = np.abs(speeds) * (p.force_noise_moving / self.legs.max_speed)
+        if not extra.any():
+            return None
+        return np.minimum(extra, p.force_noise_moving, out=extra)
+
     def convert(self, mes: np.ndarray) -> np.ndarray:
         """Forces [N] the robot reports for counts ``mes`` (its calibration)."""
         return self.calibration.convert(mes)
 
-    def sample(self, forces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def sample(self, forces: np.ndarray, speeds: np.ndarray | None = None
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(the counts to convert, integer counts, saturated mask) of one
-        reading. With ``quantize_forces`` off, the counts to convert are the
-        unrounded ones (so the ideal preset reports the exact forces)."""
-        mes, counts = self.counts(forces)
+        reading of ``forces`` [N], the jacks driven at ``speeds`` [m/s]
+        (None: at rest). With ``quantize_forces`` off, the counts to convert
+        are the unrounded ones (so the ideal preset reports the exact
+        forces)."""
+        mes, counts = self.counts(forces, speeds)
         used = counts.astype(float) if self.params.quantize_forces else mes
         saturated = (counts <= self.lo) | (counts >= self.hi)
         return used, counts, saturated
 
-    def read(self, forces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def read(self, forces: np.ndarray, speeds: np.ndarray | None = None
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(converted forces [N], integer counts, saturated mask) of one
         reading, converted with the current calibration (see :meth:`sample`)."""
-        used, counts, saturated = self.sample(forces)
+        used, counts, saturated = self.sample(forces, speeds)
         return self.convert(used), counts, saturated
 
 

@@ -206,6 +206,31 @@ class Task(abc.ABC):
         task.controller_file = self.controller_file
         return task
 
+    def replace_controller(self, **keys: Any) -> Task:
+        """The same task with some ``[controller]`` keys changed (validated
+        with the task's link), e.g. ``replace_controller(force_setpoint=4.5,
+        speed=3e-4)``.
+
+        Raises:
+            ConfigurationError: a bad key or value, named as ``controller.<key>``.
+        """
+        task = type(self)(self.params, {**self.controller_table, **keys},
+                          self.emulator_overrides, self.source)
+        task.controller_file = self.controller_file
+        return task
+
+    def replace_emulator(self, **overrides: Any) -> Task:
+        """The same task with some ``[emulator]`` overrides changed (validated
+        against the task's preset), e.g. ``replace_emulator(force_noise=0.5)``.
+
+        Raises:
+            ConfigurationError: a bad key or value, named as ``emulator.<key>``.
+        """
+        task = type(self)(self.params, self.controller_table,
+                          {**self.emulator_overrides, **overrides}, self.source)
+        task.controller_file = self.controller_file
+        return task
+
     def with_controller(self, controller: str | Path) -> Task:
         """The same task with another controller file's ``[controller]``
         table: its keys replace the task's (``type`` included, and the

@@ -1,0 +1,411 @@
+"""Fitting the emulator to the 1989 hardware: the report's §2.5 statistics as data.
+
+The report prints, for four contour-following runs of its own law (Fig. 2.1)
+on the real main gauche, the mean and standard deviation of the force over
+all points and over the contact points, and for two of them the share of
+the contour followed within 2.5-7.5 N and 4.5-5.5 N
+(:data:`~gauche_pin.tasks.contour.REPORT_FIGURES`). The imperfections that
+make those numbers (the tool's tip and holder, the objects' surfaces, the
+gauges' noise while the jacks run) are the emulator's and the scene's
+parameters, whose magnitudes the report does not give. This module states
+them as :class:`Knob` s with plausible bounds, runs the report's cases with
+the report's law (:class:`~gauche_pin.control.ReportLawController`) on a
+setting of them, and measures how far the statistics land from the report's:
+
+* :data:`CASES` -- the report's four runs (object, link, F_d, V_d, targets);
+* :func:`evaluate` -- every case over several seeds (a process pool), the
+  median of each statistic;
+* :func:`misfit` -- the distance to the report: squared relative errors of
+  the forces, squared errors of the bands in units of 10 points;
+* :func:`sensitivity` -- the one-at-a-time response of every statistic to
+  every knob (each moved to its ``high`` value from the base);
+* :func:`fit` -- a coordinate search over the knobs (each tried at its grid
+  neighbours in turn, the better kept, until none improves or the budget is
+  spent), on shortened episodes.
+
+The command line writes each study's JSON and a Markdown table::
+
+    python -m gauche_pin.studies.hardware_1989 sensitivity --seeds 2 --distance 0.08 --out DIR
+    python -m gauche_pin.studies.hardware_1989 fit --seeds 2 --distance 0.08 --budget 40 --out DIR
+
+**Shortened episodes.** A whole contour is 200-500 s of robot time; the
+study follows ``distance`` of contour from the first contact instead (a
+fraction of the outline, with its corners), which changes the statistics'
+mix of corners and faces a little. The fitted setting is checked afterwards
+on whole contours with 10 seeds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from .._outputs import output_folder
+from ..errors import ConfigurationError, GauchePinError
+from ..tasks import load_task
+from ..tasks.base import Task
+from ..tasks.batch import run_seeds
+from ..tasks.contour import REPORT_FIGURES
+
+__all__ = ["CASES", "KNOBS", "Case", "Knob", "case_task", "evaluate", "fit", "misfit",
+           "sensitivity"]
+
+STATISTICS: dict[str, str] = {
+    "mean_all": "mean_force_N",
+    "std_all": "std_force_N",
+    "mean_contact": "mean_contact_force_N",
+    "std_contact": "std_contact_force_N",
+    "excess": "contact_force_excess_percent",
+    "band_2.5_7.5": "band_2.5_7.5",
+    "band_4.5_5.5": "band_4.5_5.5",
+}
+"""The report's statistics (:class:`~gauche_pin.tasks.post.report.ReportFigure`
+keys) and the task's ``stats.json`` keys they compare with."""
+
+_TASKS = {"contactor_coil": "contour_coil", "wooden_block": "contour_wood",
+          "flat_spanner": "contour_spanner"}
+
+
+@dataclasses.dataclass(frozen=True)
+class Case:
+    """One of the report's runs: an object on a link, with its set-point, its
+    speed and the statistics it printed.
+
+    Attributes:
+        label: ``"coil_serial_link"``, ...
+        task: the shipped task of the object.
+        preset: the link's preset.
+        setpoint: F_d [N].
+        speed: V_d [m/s].
+        targets: the report's statistics by :data:`STATISTICS` key (N, %;
+            its "N²" are standard deviations in N).
+    """
+
+    label: str
+    task: str
+    preset: str
+    setpoint: float
+    speed: float
+    targets: dict[str, float]
+
+
+def _cases() -> tuple[Case, ...]:
+    out = []
+    for obj, runs in REPORT_FIGURES.items():
+        for run in runs:
+            targets = {f.key: f.value for f in run.figures if f.key in STATISTICS}
+            if not any(k.startswith(("mean", "std")) for k in targets):
+                continue
+            label = f"{_TASKS[obj].removeprefix('contour_')}_{run.link}"
+            out.append(Case(label, _TASKS[obj], run.link, run.setpoint, run.speed, targets))
+    return tuple(out)
+
+
+CASES: tuple[Case, ...] = _cases()
+"""The report's runs with printed statistics: the coil on both links, the
+wood on the bus, the spanner on the serial link."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Knob:
+    """A parameter of the fit.
+
+    Attributes:
+        name: its name in a setting (``"r_tool"``).
+        where: ``"task"`` (a ``[task]`` key), ``"surface"`` (a
+            ``[task.surface]`` key), ``"emulator"`` (an ``[emulator]``
+            key) or ``"controller"`` (a ``[controller]`` key of the law).
+        key: the key there.
+        grid: the values it may take, ascending (the fit moves along them).
+        base: its value in the base setting (one of the grid's).
+        high: its value in the sensitivity study.
+        objects: the objects it applies to (empty: all).
+        why: why these values are physically plausible.
+    """
+
+    name: str
+    where: str
+    key: str
+    grid: tuple[float, ...]
+    base: float
+    high: float
+    objects: tuple[str, ...] = ()
+    why: str = ""
+
+
+KNOBS: tuple[Knob, ...] = (
+    Knob("r_tool", "task", "r_tool", (2e-4, 3e-4, 5e-4, 7e-4, 1e-3, 1.5e-3, 2e-3), 5e-4, 2e-3,
+         why="the tip of a grinder's wheel or burr, 0.2-2 mm: below the platform's 1.6 mm "
+             "deflection under the preload, contact is lost at convex corners (§2.5.1.1)"),
+    Knob("tool_stiffness", "task", "tool_stiffness", (1e4, 2e4, 3e4, 5e4, 8e4, 1.2e5), 2e4, 5e4,
+         why="a compliant holder (§2.5.1: 'relativement souple'), 10-120 N/mm: 0.04-0.5 mm "
+             "at 5 N, visible deformations without bending the contour out of shape"),
+    Knob("roughness", "surface", "roughness", (0.0, 5e-6, 1e-5, 2e-5, 4e-5), 1e-5, 4e-5,
+         why="RMS height of sawn wood, moulded plastic and forged steel under a small tip: "
+             "0-40 µm"),
+    Knob("static_ratio", "surface", "static_ratio", (1.0, 1.15, 1.3, 1.5, 1.8), 1.3, 1.8,
+         why="μ_s/μ of dry wood, plastic and steel contacts: 1-1.8"),
+    Knob("friction_variation", "surface", "friction_variation", (0.0, 0.1, 0.2, 0.35, 0.5),
+         0.2, 0.5, why="the friction 'très variable' along the contour (§2.5): 0-50 % RMS"),
+    Knob("chips", "surface", "chips", (0.0, 10.0, 25.0, 50.0), 10.0, 50.0,
+         why="chips and dents per metre of a handled object's edges: 0-50"),
+    Knob("magnet_force", "surface", "magnet_force", (0.0, 0.5, 1.0, 2.0, 4.0), 1.0, 4.0,
+         objects=("contactor_coil",),
+         why="the coil's magnet at its end faces 'augmente considérablement la friction' "
+             "(§2.5): a pull of 0-4 N, of the order of the 5 N set-point"),
+    Knob("force_gain", "controller", "force_gain", (5e-4, 1e-3, 2e-3, 3e-3, 5e-3, 8e-3), 1e-3,
+         5e-3, why="c_p of the report's proportional regulator, which it does not print: "
+                   "0.05-0.8 (mm/s)/N, a force loop of 0.1-1.6 s⁻¹·(k/10 N/mm)"),
+    Knob("force_noise_moving", "emulator", "force_noise_moving", (0.0, 1.0, 2.0, 3.0), 1.0,
+         3.0, why="the switching drives' noise on the gauges while the jacks run (§2.3), "
+                  "within §2.4.1's error table (at most 4 counts of total noise)"),
+)
+"""The fitted parameters, their grids and why each range is plausible."""
+
+MAGNET_EDGES = {"contactor_coil": (5, 15)}
+"""The coil's end faces (the left face and the right flange's lower end):
+where a contactor's magnetic circuit ends (§2.5: "sur deux de ces arêtes un
+aimant"); which two edges the report does not say (inferred)."""
+
+
+def base_setting() -> dict[str, float]:
+    """Every knob at its base value."""
+    return {k.name: k.base for k in KNOBS}
+
+
+def case_task(case: Case, setting: dict[str, float], *, distance: float | None = None,
+              controller: str = "report_law") -> Task:
+    """The task of ``case`` with the knobs of ``setting`` (names of
+    :data:`KNOBS`; those missing stay at the task's own values), the
+    report's F_d and V_d, on its link, run by ``controller``.
+
+    Args:
+        distance: follow this much contour [m] instead of once round.
+        controller: a controller file or shipped name; ``"hybrid_force"``
+            keeps the task's own QP controller.
+
+    Raises:
+        ConfigurationError: an unknown knob, or a value out of its key's bounds.
+    """
+    unknown = sorted(set(setting) - {k.name for k in KNOBS})
+    if unknown:
+        raise ConfigurationError(f"unknown knob {unknown[0]!r}; known: "
+                                 f"{', '.join(k.name for k in KNOBS)}", key="setting")
+    task = load_task(case.task)
+    obj = task.params.object
+    changes: dict[str, Any] = {"preset": case.preset}
+    surface: dict[str, Any] = {}
+    emulator: dict[str, Any] = {}
+    law: dict[str, Any] = {}
+    for knob in KNOBS:
+        if knob.name not in setting or (knob.objects and obj not in knob.objects):
+            continue
+        value = setting[knob.name]
+        {"task": changes, "surface": surface, "emulator": emulator,
+         "controller": law}[knob.where][knob.key] = value
+    if surface.get("magnet_force", 0.0) > 0.0:
+        surface["magnet_edges"] = MAGNET_EDGES[obj]
+    if "r_tool" in changes:  # keep the start 0.5 mm off the object for the tip
+        u, v = task.params.start
+        old = task.params.r_tool
+        changes["start"] = (u, v + (old - changes["r_tool"]) * (1.0 if v < 0 else -1.0))
+    if surface:
+        changes["surface"] = dataclasses.replace(task.params.surface, **surface)
+    if distance is not None:
+        changes.update(close_contour=False, stop_distance=distance)
+    task = task.replace(**changes)
+    if emulator:
+        task = task.replace_emulator(**emulator)
+    if controller != "hybrid_force":
+        task = task.with_controller(controller)
+    return task.replace_controller(force_setpoint=case.setpoint, speed=case.speed, **law)
+
+
+def _statistics(stats: dict[str, Any]) -> dict[str, float | None]:
+    out: dict[str, float | None] = {}
+    for key, name in STATISTICS.items():
+        if name.startswith("band_"):
+            lo, hi = (float(x) for x in name.split("_")[1:])
+            band = next((b for b in stats.get("bands", []) if b["low_N"] == lo
+                         and b["high_N"] == hi), None)
+            out[key] = None if band is None else band["percent"]["median"]
+        else:
+            value = stats.get(name)
+            out[key] = None if value is None else value["median"]
+    return out
+
+
+def evaluate(setting: dict[str, float], *, seeds: int = 2, distance: float | None = 0.08,
+             jobs: int | None = None, cases: Sequence[Case] = CASES,
+             controller: str = "report_law") -> dict[str, dict[str, float | None]]:
+    """Every case's statistics on ``setting``: the median over ``seeds``
+    episodes (seeds 0 to seeds − 1), by case label and :data:`STATISTICS` key."""
+    out = {}
+    for case in cases:
+        task = case_task(case, setting, distance=distance, controller=controller)
+        batch = run_seeds(task, seeds, jobs=jobs)
+        out[case.label] = _statistics(batch.aggregate())
+    return out
+
+
+BAND_SCALE = 10.0
+"""[points] The bands' errors count in units of this (the issue's ±10 points)."""
+
+
+def misfit(results: dict[str, dict[str, float | None]], cases: Sequence[Case] = CASES) -> float:
+    """The distance of ``results`` to the report: Σ over the printed
+    statistics of ((ours − report)/report)² for the forces and their
+    deviations, ((ours − report)/10 points)² for the bands; a statistic a
+    run could not give (no contact) counts 1."""
+    total = 0.0
+    for case in cases:
+        ours = results[case.label]
+        for key, target in case.targets.items():
+            value = ours.get(key)
+            if value is None or not math.isfinite(value):
+                total += 1.0
+                continue
+            scale = BAND_SCALE if key.startswith("band") else abs(target)
+            total += ((value - target) / scale) ** 2
+    return total
+
+
+def sensitivity(base: dict[str, float] | None = None, *, seeds: int = 2,
+                distance: float | None = 0.08, jobs: int | None = None,
+                progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """One at a time: every statistic at the base setting and with each knob
+    moved to its ``high`` value, and the misfit of each."""
+    setting = base_setting() if base is None else dict(base)
+    rows: dict[str, Any] = {}
+    for name, value in [("base", None), *[(k.name, k.high) for k in KNOBS]]:
+        trial = dict(setting)
+        if value is not None:
+            trial[name] = value
+        t0 = time.perf_counter()
+        results = evaluate(trial, seeds=seeds, distance=distance, jobs=jobs)
+        rows[name] = {"value": value, "results": results, "misfit": misfit(results),
+                      "wall_time_s": time.perf_counter() - t0}
+        if progress is not None:
+            progress(f"{name} = {value}: misfit {rows[name]['misfit']:.3f} "
+                     f"({rows[name]['wall_time_s']:.0f} s)")
+    return {"base": setting, "seeds": seeds, "distance": distance, "rows": rows}
+
+
+def fit(start: dict[str, float] | None = None, *, seeds: int = 2,
+        distance: float | None = 0.08, budget: int = 40, jobs: int | None = None,
+        progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Coordinate search over the knobs' grids from ``start`` (default the
+    base setting): each knob in turn is tried one grid step down and up, the
+    best setting kept; a sweep that improves nothing ends the search, as does
+    spending ``budget`` evaluations. Returns the best setting, its misfit
+    and results, and every evaluation made (the fit's cost)."""
+    setting = base_setting() if start is None else dict(start)
+    history: list[dict[str, Any]] = []
+
+    def run(trial: dict[str, float]) -> float:
+        t0 = time.perf_counter()
+        results = evaluate(trial, seeds=seeds, distance=distance, jobs=jobs)
+        m = misfit(results)
+        history.append({"setting": dict(trial), "misfit": m, "results": results,
+                        "wall_time_s": time.perf_counter() - t0})
+        if progress is not None:
+            changed = {k: v for k, v in trial.items() if v != setting.get(k)}
+            progress(f"evaluation {len(history)}: {changed or 'start'} -> misfit {m:.3f}")
+        return m
+
+    best = run(setting)
+    improved = True
+    while improved and len(history) < budget:
+        improved = False
+        for knob in KNOBS:
+            i = knob.grid.index(setting[knob.name]) if setting[knob.name] in knob.grid else None
+            if i is None:
+                continue
+            for j in (i - 1, i + 1):
+                if not 0 <= j < len(knob.grid) or len(history) >= budget:
+                    continue
+                trial = {**setting, knob.name: knob.grid[j]}
+                m = run(trial)
+                if m < best:
+                    best, setting, improved = m, trial, True
+                    break
+    best_row = min(history, key=lambda h: h["misfit"])
+    return {"setting": setting, "misfit": best, "results": best_row["results"],
+            "evaluations": len(history), "history": history, "seeds": seeds,
+            "distance": distance,
+            "wall_time_s": sum(h["wall_time_s"] for h in history)}
+
+
+def sensitivity_table(study: dict[str, Any]) -> str:
+    """The one-at-a-time table in Markdown: each statistic's change from the
+    base when each knob is moved to its high value."""
+    rows = study["rows"]
+    base = rows["base"]["results"]
+    head = ["knob → high"] + [f"{c.label} {k}" for c in CASES for k in c.targets]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines.append("| base (ours / report) | " + " | ".join(
+        f"{_fmt(base[c.label].get(k))} / {c.targets[k]:g}" for c in CASES for k in c.targets)
+        + " |")
+    for name, row in rows.items():
+        if name == "base":
+            continue
+        cells = []
+        for c in CASES:
+            for k in c.targets:
+                a, b = base[c.label].get(k), row["results"][c.label].get(k)
+                cells.append("n/a" if a is None or b is None else f"{b - a:+.2f}")
+        lines.append(f"| {name} → {row['value']:g} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _fmt(x: float | None) -> str:
+    return "n/a" if x is None else f"{x:.2f}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m gauche_pin.studies.hardware_1989",
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("study", choices=("sensitivity", "fit", "evaluate"))
+    parser.add_argument("--seeds", type=int, default=2)
+    parser.add_argument("--distance", type=float, default=0.08,
+                        help="contour followed per episode [m]; 0: once round")
+    parser.add_argument("--budget", type=int, default=40, help="fit: most evaluations")
+    parser.add_argument("--jobs", type=int)
+    parser.add_argument("--setting", help="a JSON object of knob values (default the base)")
+    parser.add_argument("--out", required=True, help="a new or empty folder")
+    args = parser.parse_args(argv)
+    try:
+        out = output_folder(args.out)
+        setting = base_setting() if args.setting is None else json.loads(args.setting)
+        distance = None if args.distance == 0 else args.distance
+        def say(text: str) -> None:
+            print(text, file=sys.stderr, flush=True)
+
+        if args.study == "sensitivity":
+            study = sensitivity(setting, seeds=args.seeds, distance=distance, jobs=args.jobs,
+                                progress=say)
+            (out / "sensitivity.md").write_text(sensitivity_table(study), encoding="utf-8")
+        elif args.study == "fit":
+            study = fit(setting, seeds=args.seeds, distance=distance, budget=args.budget,
+                        jobs=args.jobs, progress=say)
+        else:
+            results = evaluate(setting, seeds=args.seeds, distance=distance, jobs=args.jobs)
+            study = {"setting": setting, "results": results, "misfit": misfit(results)}
+        (out / f"{args.study}.json").write_text(json.dumps(study, indent=2) + "\n",
+                                                encoding="utf-8")
+    except (GauchePinError, json.JSONDecodeError) as exc:
+        print(json.dumps({"error": type(exc).__name__, "message": str(exc)},
+                         ensure_ascii=False), file=sys.stderr)
+        return 2
+    print(f"wrote {out}/{args.study}.json", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

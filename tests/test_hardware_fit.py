@@ -1,0 +1,106 @@
+"""The fit of the emulator to the 1989 hardware (issue 11, items 3-4): the
+report's cases, the knobs as task settings, the misfit, the studies."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from gauche_pin.control import ReportLawController
+from gauche_pin.errors import ConfigurationError
+from gauche_pin.studies import hardware_1989 as fit
+from gauche_pin.tasks import load_task
+
+
+def test_the_cases_are_the_reports_four_runs_with_its_numbers():
+    by = {c.label: c for c in fit.CASES}
+    assert set(by) == {"coil_serial_link", "coil_shared_memory", "wood_shared_memory",
+                       "spanner_serial_link"}
+    coil = by["coil_serial_link"]
+    assert (coil.setpoint, coil.speed) == (4.5, pytest.approx(3e-4))
+    assert coil.targets == {"mean_all": 5.54, "std_all": 4.67, "mean_contact": 7.74,
+                            "std_contact": 4.12, "excess": 72.0}
+    wood = by["wood_shared_memory"]
+    assert wood.targets["band_2.5_7.5"] == 70.0 and wood.targets["band_4.5_5.5"] == 26.0
+    assert by["spanner_serial_link"].targets["mean_contact"] == 7.62
+    assert by["coil_shared_memory"].targets["excess"] == 33.0
+
+
+def test_every_knobs_base_and_high_are_on_its_grid_and_it_says_why():
+    for k in fit.KNOBS:
+        assert k.base in k.grid and k.high in k.grid and list(k.grid) == sorted(k.grid), k.name
+        assert k.where in ("task", "surface", "emulator", "controller") and len(k.why) > 20
+
+
+def test_a_setting_becomes_the_cases_task():
+    case = next(c for c in fit.CASES if c.label == "coil_serial_link")
+    setting = {"r_tool": 7e-4, "roughness": 2e-5, "magnet_force": 2.0,
+               "force_noise_moving": 2.0, "force_gain": 3e-3}
+    task = fit.case_task(case, setting, distance=0.05)
+    p = task.params
+    assert p.preset == "serial_link" and p.r_tool == 7e-4
+    assert p.surface.roughness == 2e-5 and p.surface.magnet_force == 2.0
+    assert p.surface.magnet_edges == (5, 15)
+    assert p.stop_distance == 0.05 and not p.close_contour
+    assert task.emulator_params.force_noise_moving == 2.0
+    assert task.controller_table["force_setpoint"] == 4.5
+    assert task.controller_table["speed"] == pytest.approx(3e-4)
+    assert task.controller_table["force_gain"] == 3e-3
+    controller = task.make_controller(0.072, 0.036)
+    assert isinstance(controller, ReportLawController)
+    # the start keeps its gap to the object for the smaller tip: 2.5 mm − 2 mm + 0.7 mm
+    start = load_task("contour_coil").params.start
+    assert p.start[1] - start[1] == pytest.approx(2e-3 - 7e-4)
+    wood = next(c for c in fit.CASES if c.label == "wood_shared_memory")
+    assert fit.case_task(wood, {"magnet_force": 2.0}).params.surface.magnet_force == 0.0
+    with pytest.raises(ConfigurationError, match="unknown knob 'tip'"):
+        fit.case_task(case, {"tip": 1.0})
+    with pytest.raises(ConfigurationError, match="r_tool"):
+        fit.case_task(case, {"r_tool": -1.0})
+
+
+def test_the_misfit_is_the_sum_of_relative_and_band_errors():
+    case = next(c for c in fit.CASES if c.label == "wood_shared_memory")
+    ours = {"mean_all": 4.67 * 1.1, "std_all": 2.5, "mean_contact": 5.8, "std_contact": 1.71,
+            "band_2.5_7.5": 90.0, "band_4.5_5.5": None}
+    m = fit.misfit({case.label: ours}, [case])
+    assert m == pytest.approx(0.1 ** 2 + (20.0 / 10.0) ** 2 + 1.0, rel=1e-12)
+    exact = {k: v for k, v in case.targets.items()}
+    assert fit.misfit({case.label: exact}, [case]) == 0.0
+    assert math.isfinite(fit.misfit({case.label: {**exact, "std_all": float("nan")}}, [case]))
+
+
+def test_a_short_evaluation_runs_the_report_law_and_measures_the_cases():
+    case = next(c for c in fit.CASES if c.label == "wood_shared_memory")
+    results = fit.evaluate(fit.base_setting(), seeds=1, distance=0.004, jobs=1, cases=[case])
+    wood = results[case.label]
+    assert set(wood) == set(fit.STATISTICS)
+    assert 0.0 < wood["mean_contact"] < 30.0 and 0.0 <= wood["band_2.5_7.5"] <= 100.0
+    assert wood["band_4.5_5.5"] <= wood["band_2.5_7.5"]
+
+
+def test_the_sensitivity_table_shows_each_knobs_change_from_the_base():
+    case = fit.CASES[2]
+    base = {c.label: {k: 1.0 for k in fit.STATISTICS} for c in fit.CASES}
+    moved = {c.label: {k: 1.5 for k in fit.STATISTICS} for c in fit.CASES}
+    study = {"rows": {"base": {"results": base},
+                      "r_tool": {"value": 2e-3, "results": moved}}}
+    table = fit.sensitivity_table(study)
+    lines = table.splitlines()
+    assert lines[0].startswith("| knob → high | coil_serial_link mean_all")
+    assert f"1.00 / {case.targets['mean_all']:g}" in lines[2]
+    assert lines[3].startswith("| r_tool → 0.002 | +0.50 |")
+
+
+def test_a_tasks_controller_and_emulator_keys_can_be_replaced_and_are_checked():
+    task = load_task("contour_wood")
+    t = task.replace_controller(force_gain=2e-3).replace_emulator(force_noise=0.5)
+    assert t.controller_table["force_gain"] == 2e-3 and t.emulator_params.force_noise == 0.5
+    assert t.make_controller(0.016, 0.004).params.force_gain == 2e-3
+    with pytest.raises(ConfigurationError, match="controller.force_gain"):
+        task.replace_controller(force_gain=-1.0)
+    with pytest.raises(ConfigurationError, match="emulator.force_noise"):
+        task.replace_emulator(force_noise=-1.0)
+    with pytest.raises(ConfigurationError, match="emulator.nope"):
+        task.replace_emulator(nope=1.0)

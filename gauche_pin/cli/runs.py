@@ -189,9 +189,9 @@ def _serve_until_interrupted(viewer: Any, keep_open: bool = False) -> None:
         print("viewer closed with the run (--keep-open keeps it up until Ctrl-C)",
               file=sys.stderr)
         return
-    sys.stdout.flush()  # the summary, before waiting
-    print(f"viewer still at {viewer.url}; Ctrl-C to stop", file=sys.stderr, flush=True)
-    try:
+    try:  # a Ctrl-C from the moment the page is announced is a clean stop
+        sys.stdout.flush()  # the summary, before waiting
+        print(f"viewer still at {viewer.url}; Ctrl-C to stop", file=sys.stderr, flush=True)
         while True:
             time.sleep(0.5)
     except KeyboardInterrupt:

@@ -8,8 +8,9 @@ slid along one face at the report's contour speed (0.04 cm/s), with the
 shared-memory link; and the cost of a step in contact with every
 imperfection of a real object's surface against the ideal block's, measured
 in alternation. Targets on this machine: one step ≤ 60 µs, real-time factor
-≥ 20, the imperfections ≤ 1.3× the ideal step. Everything goes through the public API (``Emulator.advance``,
-``PlatformDynamics.step``, ``Contact.wrench``).
+≥ 20, the imperfections ≤ 1.3× the ideal step. Everything goes through the
+public API (``Emulator.advance``, ``PlatformDynamics.step``,
+``Contact.wrench``).
 
 Usage: python benchmarks/simulation.py [--quick]
 """

@@ -50,6 +50,7 @@ __all__ = [
     "TruthUnavailableError",
     "UnsafeMoveError",
     "ViewerClosedError",
+    "WorkerError",
 ]
 
 
@@ -613,3 +614,8 @@ class TruthUnavailableError(GauchePinError, AttributeError):
 
 class ViewerClosedError(GauchePinError, RuntimeError):
     """A closed :class:`~gauche_pin.viz.Viewer` was asked to draw."""
+
+
+class WorkerError(GauchePinError, RuntimeError):
+    """A process of a batch's pool died or was misused (see
+    :func:`gauche_pin.tasks.batch.run_seeds`); the message says what to do."""

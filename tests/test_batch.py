@@ -133,3 +133,17 @@ def test_a_batch_that_may_not_fit_on_the_disk_is_refused_first(tmp_path, monkeyp
     with pytest.raises(OutputPathError, match="3 episodes may write about"):
         run_seeds(task, 3, out=tmp_path / "b", jobs=1)
     assert list((tmp_path / "b").iterdir()) == []
+
+
+def test_a_script_without_a_main_guard_gets_a_one_line_reason(tmp_path):
+    """run_seeds' workers are spawned and import the calling script: one
+    without `if __name__ == "__main__":` would start batches in its workers."""
+    script = tmp_path / "unguarded.py"
+    script.write_text("from gauche_pin.tasks import load_task\n"
+                      "from gauche_pin.tasks.batch import run_seeds\n"
+                      "task = load_task('contour_wood').replace(max_time=2.0, preset='ideal')\n"
+                      "run_seeds(task, 2, jobs=2)\n")
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=300, cwd=tmp_path)
+    assert proc.returncode != 0
+    assert "WorkerError" in proc.stderr and "__main__" in proc.stderr.splitlines()[-1]

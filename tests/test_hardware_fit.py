@@ -98,9 +98,9 @@ def test_a_tasks_controller_and_emulator_keys_can_be_replaced_and_are_checked():
     t = task.replace_controller(force_gain=2e-3).replace_emulator(force_noise=0.5)
     assert t.controller_table["force_gain"] == 2e-3 and t.emulator_params.force_noise == 0.5
     assert t.make_controller(0.016, 0.004).params.force_gain == 2e-3
-    with pytest.raises(ConfigurationError, match="controller.force_gain"):
+    with pytest.raises(ConfigurationError, match=r"controller\.force_gain"):
         task.replace_controller(force_gain=-1.0)
-    with pytest.raises(ConfigurationError, match="emulator.force_noise"):
+    with pytest.raises(ConfigurationError, match=r"emulator\.force_noise"):
         task.replace_emulator(force_noise=-1.0)
-    with pytest.raises(ConfigurationError, match="emulator.nope"):
+    with pytest.raises(ConfigurationError, match=r"emulator\.nope"):
         task.replace_emulator(nope=1.0)

@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from .._outputs import clear_earlier_run, output_folder, record_run
-from ..errors import ConfigurationError, MemoryLimitError, OutputPathError
+from ..errors import ConfigurationError, MemoryLimitError, OutputPathError, WorkerError
 from .base import Task
 
 __all__ = ["BatchResult", "Episode", "batch_disk", "batch_memory", "run_seeds", "spread"]
@@ -253,7 +253,13 @@ def run_seeds(task: Task, count: int, *, out: str | Path | None = None, jobs: in
             the limit (checked before any starts; fewer jobs may fit).
         OutputPathError: ``out`` cannot take the batch, or has less free
             space than the episodes may write (:func:`batch_disk`).
+        WorkerError: a worker died (from a script, call this under
+            ``if __name__ == "__main__":``: the workers are spawned and
+            import the script).
     """
+    if multiprocessing.parent_process() is not None and (jobs is None or jobs > 1):
+        raise WorkerError("run_seeds was called while a batch's worker imported the main "
+                          "script: call it under `if __name__ == '__main__':`")
     if isinstance(count, bool) or not isinstance(count, int) or not 1 <= count <= MAX_SEEDS:
         raise ConfigurationError(f"must be a whole number of episodes in [1, {MAX_SEEDS}], got "
                                  f"{count!r}", key="seeds")
@@ -306,6 +312,14 @@ def run_seeds(task: Task, count: int, *, out: str | Path | None = None, jobs: in
                     done[episode.seed] = episode
                     if progress is not None:
                         progress(episode, len(done), count)
+            except concurrent.futures.process.BrokenProcessPool as exc:
+                for f in futures:
+                    f.cancel()
+                raise WorkerError(
+                    "a worker process of the batch died before finishing its episode; if "
+                    "run_seeds is called from a script, call it under `if __name__ == "
+                    "'__main__':` (the workers are started fresh and import the script), or "
+                    "run it with jobs=1") from exc
             except BaseException:
                 for f in futures:
                     f.cancel()

@@ -222,11 +222,6 @@ class Surface:
     def has_magnets(self) -> bool:
         return self.params.magnet_force > 0.0 and bool(self._magnets)
 
-    def slope(self) -> np.ndarray:
-        """(N,) h'(s) on each grid interval (the interpolation's slope)."""
-        h = np.asarray(self._h)
-        return np.diff(h) / self._ds
-
     def at(self, s: float) -> tuple[float, float, float]:
         """(h [m], h' [-], μ factor) at arclength ``s`` [m] (periodic)."""
         x = (s % self.perimeter) / self._ds

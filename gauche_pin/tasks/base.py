@@ -201,10 +201,7 @@ class Task(abc.ABC):
 
     def replace(self, **changes: Any) -> Task:
         """The same task with some ``[task]`` keys changed (validated)."""
-        params = build(self.params, changes, self.source, "task.")
-        task = type(self)(params, self.controller_table, self.emulator_overrides, self.source)
-        task.controller_file = self.controller_file
-        return task
+        return self._rebuilt(params=build(self.params, changes, self.source, "task."))
 
     def replace_controller(self, **keys: Any) -> Task:
         """The same task with some ``[controller]`` keys changed (validated
@@ -214,10 +211,7 @@ class Task(abc.ABC):
         Raises:
             ConfigurationError: a bad key or value, named as ``controller.<key>``.
         """
-        task = type(self)(self.params, {**self.controller_table, **keys},
-                          self.emulator_overrides, self.source)
-        task.controller_file = self.controller_file
-        return task
+        return self._rebuilt(controller={**self.controller_table, **keys})
 
     def replace_emulator(self, **overrides: Any) -> Task:
         """The same task with some ``[emulator]`` overrides changed (validated
@@ -226,10 +220,7 @@ class Task(abc.ABC):
         Raises:
             ConfigurationError: a bad key or value, named as ``emulator.<key>``.
         """
-        task = type(self)(self.params, self.controller_table,
-                          {**self.emulator_overrides, **overrides}, self.source)
-        task.controller_file = self.controller_file
-        return task
+        return self._rebuilt(emulator={**self.emulator_overrides, **overrides})
 
     def with_controller(self, controller: str | Path) -> Task:
         """The same task with another controller file's ``[controller]``
@@ -258,11 +249,22 @@ class Task(abc.ABC):
         if isinstance(limits, dict) and isinstance(self.controller_table.get("limits"), dict):
             merged["limits"] = {**self.controller_table["limits"], **limits}
         try:
-            task = type(self)(self.params, merged, self.emulator_overrides, self.source)
+            return self._rebuilt(controller=merged, controller_file=str(path))
         except ConfigurationError as exc:
             raise ConfigurationError(f"{exc.message} (with the [controller] of {path})",
                                      exc.source, exc.key) from exc
-        task.controller_file = str(path)
+
+    def _rebuilt(self, *, params: Any = None, controller: dict[str, Any] | None = None,
+                 emulator: dict[str, Any] | None = None,
+                 controller_file: str | None = None) -> Task:
+        """This task with some of its parts replaced, validated again; the
+        controller file it was given stays unless another is named."""
+        task = type(self)(self.params if params is None else params,
+                          self.controller_table if controller is None else controller,
+                          self.emulator_overrides if emulator is None else emulator,
+                          self.source)
+        task.controller_file = self.controller_file if controller_file is None \
+            else controller_file
         return task
 
     @property

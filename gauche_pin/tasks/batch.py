@@ -68,6 +68,7 @@ class Episode:
         sim_time: its duration in robot time [s].
         wall_time: its wall-clock time in its worker [s].
         folder: where it wrote its run (None without an output folder).
+        metadata: its run's metadata (the log's, as in its ``run.json``).
     """
 
     seed: int
@@ -76,6 +77,7 @@ class Episode:
     sim_time: float
     wall_time: float
     folder: str | None
+    metadata: dict[str, Any] = dataclasses.field(default_factory=dict)
 
 
 def spread(values: Sequence[float | None]) -> dict[str, float | int | None]:
@@ -210,11 +212,17 @@ def batch_disk(task: Task) -> int:
     return int(rows * _LOG_BYTES_PER_ROW + _FIGURE_BYTES)
 
 
+def _seed_folder(folder: Path, seed: int) -> Path:
+    """Where the episode of ``seed`` writes its run, in the batch's folder."""
+    return folder / f"seed_{seed}"
+
+
 def _episode(task: Task, seed: int, folder: str | None) -> Episode:
     """One episode in a worker (a module-level function: it is pickled)."""
     one = task.replace(seed=seed)
     result = one.run(out=folder)
-    return Episode(seed, result.stats, result.stop, result.sim_time, result.wall_time, folder)
+    return Episode(seed, result.stats, result.stop, result.sim_time, result.wall_time, folder,
+                   result.log.metadata)
 
 
 def _init_worker() -> None:
@@ -292,7 +300,7 @@ def run_seeds(task: Task, count: int, *, out: str | Path | None = None, jobs: in
     paths: dict[int, str | None] = {s: None for s in seeds}
     if folder is not None:
         for s in seeds:  # each episode's folder is checked now, not after the others ran
-            paths[s] = str(output_folder(folder / f"seed_{s}", overwrite=overwrite,
+            paths[s] = str(output_folder(_seed_folder(folder, s), overwrite=overwrite,
                                          what="episode folder"))
     start = time.perf_counter()
     done: dict[int, Episode] = {}
@@ -326,34 +334,16 @@ def run_seeds(task: Task, count: int, *, out: str | Path | None = None, jobs: in
                 raise
     wall = time.perf_counter() - start
     episodes = tuple(done[s] for s in seeds)
-    metadata: dict[str, Any] = {}
-    if episodes and episodes[0].folder is not None:
-        run_json = Path(episodes[0].folder) / "run.json"
-        if run_json.is_file():
-            metadata = json.loads(run_json.read_text(encoding="utf-8"))
-    if not metadata:
-        metadata = _metadata_of(task)
-    result = BatchResult(task.name, episodes, wall, jobs, (), metadata)
+    result = BatchResult(task.name, episodes, wall, jobs, (), episodes[0].metadata)
     if folder is None:
         return result
     stats = folder / "stats.json"
     stats.write_text(json.dumps(result.to_json(), indent=2) + "\n", encoding="utf-8")
     files = [stats]
-    for e in episodes:
-        assert e.folder is not None
-        files.extend(p for p in sorted(Path(e.folder).rglob("*")) if p.is_file())
+    for s in seeds:
+        files.extend(p for p in sorted(_seed_folder(folder, s).rglob("*")) if p.is_file())
     manifest = record_run(folder, files)
     return dataclasses.replace(result, files=(*files, manifest))
-
-
-def _metadata_of(task: Task) -> dict[str, Any]:
-    """The run metadata a batch without outputs reports (what every
-    episode's run.json would share)."""
-    table = task.controller_table
-    return {"robot": {"preset": task.params.preset},
-            "controller": table.get("type"), "controller_file": task.controller_file,
-            "force_setpoint": table.get("force_setpoint"), "speed": table.get("speed"),
-            "link_period": task.emulator_params.link_period}
 
 
 def summary(task: Task, batch: BatchResult) -> str:

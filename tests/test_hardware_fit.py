@@ -53,7 +53,7 @@ def test_a_setting_becomes_the_cases_task():
     start = load_task("contour_coil").params.start
     assert p.start[1] - start[1] == pytest.approx(2e-3 - 7e-4)
     wood = next(c for c in fit.CASES if c.label == "wood_shared_memory")
-    assert fit.case_task(wood, {"magnet_force": 2.0}).params.surface.magnet_force == 0.0
+    assert fit.case_task(wood, {"magnet_force": 2.0}).params.tooling().surface.magnet_force == 0.0
     with pytest.raises(ConfigurationError, match="unknown knob 'tip'"):
         fit.case_task(case, {"tip": 1.0})
     with pytest.raises(ConfigurationError, match="r_tool"):

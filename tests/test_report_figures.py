@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 from gauche_pin.hardware.params import PRESETS
+from gauche_pin.simulation.tooling import FITTED_PRESETS
 from gauche_pin.tasks import RunLog, TaskResult, contour_stats, load_task
 from gauche_pin.tasks.contour import REPORT_FIGURES
 from gauche_pin.tasks.post.report import LINK_FRENCH, LINK_WORDS, ReportRun, link_of
@@ -111,7 +112,7 @@ def test_the_coil_excess_is_the_reports_mean_over_its_setpoint():
 # -- the summaries quote their own link's figures ------------------------------------------
 
 
-def _result(task, link_period: float) -> TaskResult:
+def _result(task, link_period: float, robot: dict | None = None) -> TaskResult:
     """A short synthetic run of ``task``'s object at the report's 5 N."""
     n = 200
     rng = np.random.default_rng(3)
@@ -119,37 +120,60 @@ def _result(task, link_period: float) -> TaskResult:
                   "u": np.linspace(0.0, 0.01, n), "v": np.zeros(n),
                   "force": 5.0 + rng.normal(0.0, 1.0, n)},
                  {"force_setpoint": 5.0, "speed": 4e-4, "contact_threshold": 1.0,
-                  "link_period": link_period, "robot": {"robot": "emulator"}})
+                  "link_period": link_period,
+                  "robot": robot if robot is not None else {"robot": "emulator"}})
     return TaskResult(log, contour_stats(log).as_dict(), (), "stop distance", 10.0, 1.0)
 
 
 @pytest.mark.parametrize("name", ["contour_coil", "contour_wood", "contour_spanner"])
 @pytest.mark.parametrize("preset", list(PRESETS))
-def test_a_summary_quotes_the_report_only_on_the_runs_link(name, preset):
+def test_a_summary_quotes_the_report_only_on_the_runs_link_and_fitted_hardware(name, preset):
+    """The report's figures are quoted beside a run only on the report's
+    link and on the hardware fitted to them; an idealised preset on that
+    link names the fitted preset instead."""
     task = load_task(ROOT / "controllers" / f"{name}.toml")
-    text = task.summary(_result(task, PRESETS[preset].link_period))
+    text = task.summary(_result(task, PRESETS[preset].link_period,
+                                {"robot": "emulator", "preset": preset}))
     runs = REPORT_FIGURES[task.params.object]
-    own = next((r for r in runs if r.link == preset), None)
+    link = FITTED_PRESETS.get(preset, preset)
+    own = next((r for r in runs if r.link == link), None)
     quoted = re.findall(r"\(report: ([^)]*)\)", text)
     if own is None:
         assert quoted == [] and "another link" in text, text
         return
-    assert f"§{own.section}, {LINK_WORDS[preset]}" in text
+    if preset not in FITTED_PRESETS:
+        fitted = next(f for f, lk in FITTED_PRESETS.items() if lk == preset)
+        assert quoted == [] and f"--preset {fitted}" in text and "idealised" in text, text
+        return
+    assert f"§{own.section}, {LINK_WORDS[link]}" in text
     expected = {f.text for f in own.figures if f.key not in ("setpoint", "speed")}
     assert set(quoted) == expected, text
     others = {f.text for r in runs if r is not own for f in r.figures} - {
         f.text for f in own.figures}
     assert not set(quoted) & others
+    assert "--seeds 10" in text  # one episode is not a statistic
+
+
+def test_a_real_robots_run_is_compared_with_the_report():
+    """Real hardware (a robot with no emulator preset) is what the report
+    measured: its figures are quoted; a served emulator's preset decides."""
+    task = load_task(ROOT / "controllers" / "contour_wood.toml")
+    period = PRESETS["shared_memory"].link_period
+    assert "(report: 5.8 N)" in task.summary(_result(task, period, {"robot": "main_gauche"}))
+    served = {"robot": "remote", "server": {"preset": "shared_memory"}}
+    assert "(report:" not in task.summary(_result(task, period, served))
+    served = {"robot": "remote", "server": {"preset": "hardware_1989+overrides"}}
+    assert "(report: 5.8 N)" in task.summary(_result(task, period, served))
 
 
 def test_the_serial_links_coil_summary_quotes_the_serial_links_figures(tmp_path):
-    """The issue's case: ``--preset serial_link`` on the coil compared with
-    the report's bus-to-bus 33 %, 49.4 % and 6.68 N; the serial link's are
-    72 % and 7.74 N (§2.5.1.1), at F_d 4.5 N and 0.03 cm/s."""
+    """The issue's case: ``--preset hardware_1989_serial`` on the coil compared
+    with the report's serial-link 72 % and 7.74 N (§2.5.1.1), at F_d 4.5 N and
+    0.03 cm/s, never with the bus-to-bus 33 %, 49.4 % and 6.68 N."""
     proc = subprocess.run(
         [sys.executable, "-m", "gauche_pin.cli", "run",
-         str(ROOT / "controllers" / "contour_coil.toml"), "--quiet", "--preset", "serial_link",
-         "--distance", "0.003", "--out", str(tmp_path / "coil")],
+         str(ROOT / "controllers" / "contour_coil.toml"), "--quiet", "--preset",
+         "hardware_1989_serial", "--distance", "0.003", "--out", str(tmp_path / "coil")],
         capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     out = proc.stdout

@@ -202,7 +202,7 @@ def test_wood_is_followed_within_2_5_to_7_5_n_over_70_percent_of_its_contour(woo
     # the closure tolerance and the 0.2-step corner cuts, a few per cent.
     assert result.stop == "contour closed"
     assert task.params.close_contour and task.params.closure_tolerance == 1e-3
-    once_round = wooden_block().perimeter + 2 * math.pi * task.params.r_tool
+    once_round = wooden_block().perimeter + 2 * math.pi * task.params.tooling().r_tool
     assert stats["contour_length_m"] == pytest.approx(once_round, rel=0.03)
     u, v = result.log["u"][result.log["mode"] == 1], result.log["v"][result.log["mode"] == 1]
     assert math.hypot(u[-1] - u[0], v[-1] - v[0]) <= 1e-3 + 2 * TRACE_STEP  # closed

@@ -6,7 +6,8 @@ An order goes through, in this order:
    stroke, flagged;
 2. **quantisation**: with ``quantize_velocity``, velocity orders are sent as
    integers of the velocity DAC, ``legs.velocity_unit`` (§2.3: "transmises
-   sous format entier", ``legs.velocity_units``); with ``quantize_lengths``,
+   sous format entier", ``legs.velocity_units``), or of the coarser
+   ``velocity_unit`` when it is given; with ``quantize_lengths``,
    position orders are sent as potentiometer counts (``legs.length_counts``:
    the robot controller servoes on its own counts);
 3. the **link**: it arrives ``link_latency`` later;
@@ -87,7 +88,12 @@ class OrderPipeline:
     def velocity(self, rho_dot: Any, step: int) -> CommandStatus:
         """Send a velocity order [m/s] at physics step ``step``."""
         v = as_array(rho_dot, "rho_dot", (6,))
-        if self.params.quantize_velocity:
+        unit = self.params.velocity_unit
+        if self.params.quantize_velocity and unit is not None:
+            vmax = self.max_speed
+            saturated = np.abs(v) > vmax
+            sent = np.clip(np.rint(v / unit) * unit, -vmax, vmax)
+        elif self.params.quantize_velocity:
             units, saturated = self.legs.velocity_units(v)
             sent = self.legs.velocity_from_units(units)
         else:

@@ -13,8 +13,9 @@ field(s)                         fault, report section
                                  (shared memory): §2.3 prints "72 Hz" and
                                  "16 Hz", read as periods (SPEC §1)
 ``link_latency``                 transit time of samples and orders, §2.3
-``quantize_velocity``            velocity orders sent as integers of the
-                                 DAC (``legs.velocity_bits``), §2.3
+``quantize_velocity``,           velocity orders sent as integers of the
+``velocity_unit``                DAC (``legs.velocity_bits``) or of a coarser
+                                 controller unit, §2.3
 ``queue_service_period``,        orders pile up in a queue and execute late
 ``queue_capacity``               ("empilage des ordres"), §2.3; a full queue
                                  loses new orders (``CommandStatus.dropped``,
@@ -102,6 +103,16 @@ class EmulatorParams(Params):
         quantize_velocity: send velocity orders as integers of the velocity
             DAC (``legs.velocity_unit``, 9.8 µm/s on the main gauche); False
             sends exact speeds.
+        velocity_unit: with ``quantize_velocity``, the speed of one integer
+            unit of a velocity order [m/s]; None: the DAC's
+            (``legs.velocity_unit``). §2.3: the joint speeds "sont transmises
+            sous format entier au contrôleur. La discrétisation nuit alors à
+            la réalisation des vitesses cartésiennes": the report does not
+            print the unit. The DAC's 9.8 µm/s barely distorts the force
+            loop's speeds; a controller that takes its orders in, say,
+            potentiometer counts per second (61 µm/s) distorts them as the
+            report says. A value is **inferred** (``hardware_1989``). Orders
+            are rounded to whole units, then clipped to the jacks' speed.
         queue_service_period: the robot controller takes one order from its
             queue every this period [s]; 0 executes orders on arrival.
         queue_capacity: orders the queue holds; further orders are dropped
@@ -159,6 +170,7 @@ class EmulatorParams(Params):
     link_period: float = param(0.010, unit="s", gt=0.0)
     link_latency: float = param(0.0, unit="s", ge=0.0)
     quantize_velocity: bool = False
+    velocity_unit: float | None = param(None, unit="m/s", gt=0.0, le=2e-3)
     queue_service_period: float = param(0.0, unit="s", ge=0.0)
     queue_capacity: int = param(16, ge=1)
     leg_delays: tuple[float, float, float, float, float, float] = param(
@@ -331,19 +343,49 @@ _FAULTY: dict[str, Any] = dict(
     quantize_lengths=True,
 )
 
+HARDWARE_1989: dict[str, Any] = {
+    "queue_bus": 100,
+    "queue_serial": 50,
+    "force_noise_moving": 1.0,
+}
+"""The emulator's values fitted to the 1989 hardware (knob names of
+:data:`gauche_pin.studies.hardware_1989.KNOBS`): the orders the controller
+stacks behind the bus-to-bus link and behind the serial link (one served per
+``queue_service_period``, so a backlog of ``queue_bus`` × 20 ms and
+``queue_serial`` × 80 ms), and the gauges' extra noise while the jacks run
+[counts]. The scene's fitted values are
+:data:`gauche_pin.simulation.tooling.HARDWARE_1989_FIT`."""
+
+_SHARED_MEMORY: dict[str, Any] = dict(link_period=0.016, link_latency=0.004,
+                                      queue_service_period=0.020)
+_SERIAL_LINK: dict[str, Any] = dict(link_period=0.072, link_latency=0.036,
+                                    queue_service_period=0.080)
+
 PRESETS: dict[str, EmulatorParams] = {
     "ideal": EmulatorParams(),
-    "shared_memory": EmulatorParams(name="shared_memory", link_period=0.016, link_latency=0.004,
-                                    queue_service_period=0.020, queue_capacity=4, **_FAULTY),
-    "serial_link": EmulatorParams(name="serial_link", link_period=0.072, link_latency=0.036,
-                                  queue_service_period=0.080, queue_capacity=4, **_FAULTY),
+    "shared_memory": EmulatorParams(name="shared_memory", queue_capacity=4, **_SHARED_MEMORY,
+                                    **_FAULTY),
+    "serial_link": EmulatorParams(name="serial_link", queue_capacity=4, **_SERIAL_LINK,
+                                  **_FAULTY),
+    "hardware_1989": EmulatorParams(
+        name="hardware_1989", queue_capacity=HARDWARE_1989["queue_bus"],
+        force_noise_moving=HARDWARE_1989["force_noise_moving"], **_SHARED_MEMORY, **_FAULTY),
+    "hardware_1989_serial": EmulatorParams(
+        name="hardware_1989_serial", queue_capacity=HARDWARE_1989["queue_serial"],
+        force_noise_moving=HARDWARE_1989["force_noise_moving"], **_SERIAL_LINK, **_FAULTY),
 }
-"""The three presets. ``ideal``: no fault (exact values, 10 ms link).
+"""The presets. ``ideal``: no fault (exact values, 10 ms link).
 ``shared_memory`` and ``serial_link``: every fault of §2.3-2.4 with the
 link periods 16 ms and 72 ms; orders are served from the queue (4 deep)
 every 20 ms and 80 ms, slower than the link carries them, so that an order
 per link period stacks into a permanent backlog and orders are lost (see
-the module docstring)."""
+the module docstring). These three are idealised: their contour scenes have
+a 2 mm tip and perfect surfaces (:data:`~gauche_pin.simulation.tooling.IDEALISED`).
+``hardware_1989`` (bus-to-bus) and ``hardware_1989_serial``: the same links
+with the values fitted so that the report's law reproduces the report's
+§2.5 statistics (:data:`HARDWARE_1989`, and the scene's
+:data:`~gauche_pin.simulation.tooling.HARDWARE_1989_FIT`; the fit is
+:mod:`gauche_pin.studies.hardware_1989`)."""
 _PRESET_VALUES.update(PRESETS)
 
 

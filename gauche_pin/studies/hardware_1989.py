@@ -38,19 +38,23 @@ on whole contours with 10 seeds.
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import dataclasses
 import json
 import math
+import multiprocessing
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 from .._outputs import output_folder
 from ..errors import ConfigurationError, GauchePinError
 from ..tasks import load_task
 from ..tasks.base import Task
-from ..tasks.batch import run_seeds
+from ..tasks.batch import BatchResult, Episode, _episode, _init_worker, run_seeds
 from ..tasks.contour import REPORT_FIGURES
 
 __all__ = ["CASES", "KNOBS", "Case", "Knob", "case_task", "evaluate", "fit", "misfit",
@@ -126,6 +130,7 @@ class Knob:
         base: its value in the base setting (one of the grid's).
         high: its value in the sensitivity study.
         objects: the objects it applies to (empty: all).
+        links: the links (presets) it applies to (empty: all).
         why: why these values are physically plausible.
     """
 
@@ -136,10 +141,30 @@ class Knob:
     base: float
     high: float
     objects: tuple[str, ...] = ()
+    links: tuple[str, ...] = ()
     why: str = ""
+
+    def applies(self, object_: str, link: str) -> bool:
+        """Whether the knob acts on a run of ``object_`` over ``link``."""
+        return ((not self.objects or object_ in self.objects)
+                and (not self.links or link in self.links))
+
+    def value(self, x: float) -> float | int:
+        """``x`` as the key takes it: an integer for an integer grid."""
+        return round(x) if all(isinstance(g, int) for g in self.grid) else float(x)
 
 
 KNOBS: tuple[Knob, ...] = (
+    Knob("queue_bus", "emulator", "queue_capacity", (4, 25, 50, 75, 100, 150, 200), 4, 100,
+         links=("shared_memory",),
+         why="the orders the bus-to-bus link's controller stacks (§2.3: 'empilage des ordres "
+             "de vitesse ... n'est en général pas exécutée immédiatement'), served one per "
+             "20 ms: a backlog of 0.08-4 s; the report prints no depth (inferred)"),
+    Knob("queue_serial", "emulator", "queue_capacity", (4, 12, 25, 37, 50, 62, 75), 4, 50,
+         links=("serial_link",),
+         why="the same stacking behind the serial link, served one per 80 ms: a backlog of "
+             "0.3-6 s; longer than the bus's, as the report finds the serial link worse "
+             "(inferred)"),
     Knob("r_tool", "task", "r_tool", (2e-4, 3e-4, 5e-4, 7e-4, 1e-3, 1.5e-3, 2e-3), 5e-4, 2e-3,
          why="the tip of a grinder's wheel or burr, 0.2-2 mm: below the platform's 1.6 mm "
              "deflection under the preload, contact is lost at convex corners (§2.5.1.1)"),
@@ -204,19 +229,19 @@ def case_task(case: Case, setting: dict[str, float], *, distance: float | None =
     emulator: dict[str, Any] = {}
     law: dict[str, Any] = {}
     for knob in KNOBS:
-        if knob.name not in setting or (knob.objects and obj not in knob.objects):
+        if knob.name not in setting or not knob.applies(obj, case.preset):
             continue
-        value = setting[knob.name]
+        value = knob.value(setting[knob.name])
         {"task": changes, "surface": surface, "emulator": emulator,
          "controller": law}[knob.where][knob.key] = value
     if surface.get("magnet_force", 0.0) > 0.0:
         surface["magnet_edges"] = MAGNET_EDGES[obj]
     if "r_tool" in changes:  # keep the start 0.5 mm off the object for the tip
         u, v = task.params.start
-        old = task.params.r_tool
+        old = task.params.tooling().r_tool
         changes["start"] = (u, v + (old - changes["r_tool"]) * (1.0 if v < 0 else -1.0))
     if surface:
-        changes["surface"] = dataclasses.replace(task.params.surface, **surface)
+        changes["surface"] = dataclasses.replace(task.params.tooling().surface, **surface)
     if distance is not None:
         changes.update(close_contour=False, stop_distance=distance)
     task = task.replace(**changes)
@@ -245,12 +270,35 @@ def evaluate(setting: dict[str, float], *, seeds: int = 2, distance: float | Non
              jobs: int | None = None, cases: Sequence[Case] = CASES,
              controller: str = "report_law") -> dict[str, dict[str, float | None]]:
     """Every case's statistics on ``setting``: the median over ``seeds``
-    episodes (seeds 0 to seeds − 1), by case label and :data:`STATISTICS` key."""
+    episodes (seeds 0 to seeds − 1), by case label and :data:`STATISTICS` key.
+
+    Every case's episodes share one process pool of ``jobs`` workers (default
+    the machine's cores), so a one-seed evaluation still fills them."""
+    tasks = {case.label: case_task(case, setting, distance=distance, controller=controller)
+             for case in cases}
+    work = [(label, s) for label in tasks for s in range(seeds)]
+    cores = os.cpu_count() or 1
+    jobs = min(cores if jobs is None else jobs, len(work))
+    done: dict[str, list[Episode]] = {label: [] for label in tasks}
+    start = time.perf_counter()
+    if jobs <= 1:
+        for label, s in work:
+            done[label].append(_episode(tasks[label], s, None))
+    else:
+        context = multiprocessing.get_context("spawn")
+        with concurrent.futures.ProcessPoolExecutor(jobs, mp_context=context,
+                                                    initializer=_init_worker) as pool:
+            futures = {pool.submit(_episode, tasks[label], s, None): label
+                       for label, s in work}
+            for future in concurrent.futures.as_completed(futures):
+                done[futures[future]].append(future.result())
+    wall = time.perf_counter() - start
     out = {}
-    for case in cases:
-        task = case_task(case, setting, distance=distance, controller=controller)
-        batch = run_seeds(task, seeds, jobs=jobs)
-        out[case.label] = _statistics(batch.aggregate())
+    for label, episodes in done.items():
+        episodes.sort(key=lambda e: e.seed)
+        batch = BatchResult(tasks[label].name, tuple(episodes), wall, jobs, (),
+                            episodes[0].metadata)
+        out[label] = _statistics(batch.aggregate())
     return out
 
 
@@ -299,14 +347,25 @@ def sensitivity(base: dict[str, float] | None = None, *, seeds: int = 2,
 
 def fit(start: dict[str, float] | None = None, *, seeds: int = 2,
         distance: float | None = 0.08, budget: int = 40, jobs: int | None = None,
-        progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+        progress: Callable[[str], None] | None = None,
+        record: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
     """Coordinate search over the knobs' grids from ``start`` (default the
     base setting): each knob in turn is tried one grid step down and up, the
     best setting kept; a sweep that improves nothing ends the search, as does
     spending ``budget`` evaluations. Returns the best setting, its misfit
-    and results, and every evaluation made (the fit's cost)."""
+    and results, and every evaluation made (the fit's cost); ``record`` is
+    given that study as it stands after every evaluation (to save it as the
+    fit goes: an interrupted fit keeps what it measured)."""
     setting = base_setting() if start is None else dict(start)
     history: list[dict[str, Any]] = []
+    best = math.inf
+
+    def study() -> dict[str, Any]:
+        best_row = min(history, key=lambda h: h["misfit"])
+        return {"setting": best_row["setting"], "misfit": best_row["misfit"],
+                "results": best_row["results"], "evaluations": len(history),
+                "history": history, "seeds": seeds, "distance": distance, "budget": budget,
+                "wall_time_s": sum(h["wall_time_s"] for h in history)}
 
     def run(trial: dict[str, float]) -> float:
         t0 = time.perf_counter()
@@ -317,6 +376,8 @@ def fit(start: dict[str, float] | None = None, *, seeds: int = 2,
         if progress is not None:
             changed = {k: v for k, v in trial.items() if v != setting.get(k)}
             progress(f"evaluation {len(history)}: {changed or 'start'} -> misfit {m:.3f}")
+        if record is not None:
+            record(study())
         return m
 
     best = run(setting)
@@ -335,11 +396,89 @@ def fit(start: dict[str, float] | None = None, *, seeds: int = 2,
                 if m < best:
                     best, setting, improved = m, trial, True
                     break
-    best_row = min(history, key=lambda h: h["misfit"])
-    return {"setting": setting, "misfit": best, "results": best_row["results"],
-            "evaluations": len(history), "history": history, "seeds": seeds,
-            "distance": distance,
-            "wall_time_s": sum(h["wall_time_s"] for h in history)}
+    return study()
+
+
+def fitted_task(case: Case, controller: str = "report_law") -> Task:
+    """The task of ``case`` on the fitted preset of its link
+    (``hardware_1989`` or ``hardware_1989_serial``), once round, at the
+    report's F_d and V_d, run by ``controller`` (``"hybrid_force"``: the
+    task's own QP controller)."""
+    from ..simulation.tooling import FITTED_PRESETS
+
+    preset = next(f for f, link in FITTED_PRESETS.items() if link == case.preset)
+    task = load_task(case.task).replace(preset=preset)
+    if controller != "hybrid_force":
+        task = task.with_controller(controller)
+    return task.replace_controller(force_setpoint=case.setpoint, speed=case.speed)
+
+
+VALIDATION_CONTROLLERS = ("report_law", "hybrid_force")
+"""The controllers the validation runs: the report's law, then the QP."""
+
+
+def validate(out: str | Path, *, seeds: int = 10, jobs: int | None = None,
+             controllers: Sequence[str] = VALIDATION_CONTROLLERS,
+             cases: Sequence[Case] = CASES,
+             progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Every case on its fitted preset, once round, ``seeds`` episodes per
+    controller: each batch in ``out/<case>/<controller>/`` (its
+    ``stats.json`` records the preset, the seeds, each episode's statistics
+    and their median and spread), and the medians with their ranges beside
+    the report's values. ``out`` must be new or empty (checked first)."""
+    folder = output_folder(out)
+    rows: dict[str, Any] = {}
+    for case in cases:
+        rows[case.label] = {"targets": case.targets, "controllers": {}}
+        for name in controllers:
+            task = fitted_task(case, name)
+            t0 = time.perf_counter()
+            batch = run_seeds(task, seeds, out=folder / case.label / name, jobs=jobs)
+            agg = batch.aggregate()
+            rows[case.label]["controllers"][name] = {
+                "preset": task.params.preset, "seeds": list(batch.seeds),
+                "median": _statistics(agg), "range": _ranges(agg),
+                "stops": batch.stops(), "wall_time_s": time.perf_counter() - t0}
+            if progress is not None:
+                progress(f"{case.label} {name}: {time.perf_counter() - t0:.0f} s")
+    study = {"seeds": seeds, "controllers": list(controllers), "cases": rows}
+    (folder / "validation.json").write_text(json.dumps(study, indent=2) + "\n",
+                                            encoding="utf-8")
+    (folder / "validation.md").write_text(validation_table(study), encoding="utf-8")
+    return study
+
+
+def _ranges(agg: dict[str, Any]) -> dict[str, list[float | None]]:
+    """Each statistic's [min, max] over the episodes."""
+    out: dict[str, list[float | None]] = {}
+    for key, name in STATISTICS.items():
+        if name.startswith("band_"):
+            lo, hi = (float(x) for x in name.split("_")[1:])
+            band = next((b for b in agg.get("bands", []) if b["low_N"] == lo
+                         and b["high_N"] == hi), None)
+            value = None if band is None else band["percent"]
+        else:
+            value = agg.get(name)
+        out[key] = [None, None] if value is None else [value["min"], value["max"]]
+    return out
+
+
+def validation_table(study: dict[str, Any]) -> str:
+    """The validation in Markdown: per case and statistic, the report's
+    value and each controller's median [min-max] over the seeds."""
+    names = study["controllers"]
+    head = ["case", "statistic", "report"] + [f"{n} median [min-max]" for n in names]
+    lines = [f"Medians over {study['seeds']} seeds, whole contours, fitted presets.", "",
+             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for label, row in study["cases"].items():
+        for key, target in row["targets"].items():
+            cells = [label, key, f"{target:g}"]
+            for n in names:
+                r = row["controllers"][n]
+                lo, hi = r["range"][key]
+                cells.append(f"{_fmt(r['median'][key])} [{_fmt(lo)}-{_fmt(hi)}]")
+            lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def sensitivity_table(study: dict[str, Any]) -> str:
@@ -371,7 +510,7 @@ def _fmt(x: float | None) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m gauche_pin.studies.hardware_1989",
                                      description=__doc__.splitlines()[0])
-    parser.add_argument("study", choices=("sensitivity", "fit", "evaluate"))
+    parser.add_argument("study", choices=("sensitivity", "fit", "evaluate", "validate"))
     parser.add_argument("--seeds", type=int, default=2)
     parser.add_argument("--distance", type=float, default=0.08,
                         help="contour followed per episode [m]; 0: once round")
@@ -381,6 +520,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", required=True, help="a new or empty folder")
     args = parser.parse_args(argv)
     try:
+        if args.study == "validate":
+            validate(args.out, seeds=args.seeds, jobs=args.jobs,
+                     progress=lambda text: print(text, file=sys.stderr, flush=True))
+            print(f"wrote {args.out}/validation.md", file=sys.stderr)
+            return 0
         out = output_folder(args.out)
         setting = base_setting() if args.setting is None else json.loads(args.setting)
         distance = None if args.distance == 0 else args.distance
@@ -392,8 +536,12 @@ def main(argv: list[str] | None = None) -> int:
                                 progress=say)
             (out / "sensitivity.md").write_text(sensitivity_table(study), encoding="utf-8")
         elif args.study == "fit":
+            def save(state: dict[str, Any]) -> None:
+                (out / "fit.json").write_text(json.dumps(state, indent=2) + "\n",
+                                              encoding="utf-8")
+
             study = fit(setting, seeds=args.seeds, distance=distance, budget=args.budget,
-                        jobs=args.jobs, progress=say)
+                        jobs=args.jobs, progress=say, record=save)
         else:
             results = evaluate(setting, seeds=args.seeds, distance=distance, jobs=args.jobs)
             study = {"setting": setting, "results": results, "misfit": misfit(results)}

@@ -33,6 +33,7 @@ from ..hardware.interface import Robot
 from ..simulation.outline import OUTLINES
 from ..simulation.scene import ObjectScene, check_object
 from ..simulation.surface import Surface, SurfaceParams
+from ..simulation.tooling import Tooling, tooling
 from .base import TaskParams
 from .following import FollowingTask, tool_on_object
 from .hooks.linefit import LineFit
@@ -180,6 +181,13 @@ class ContourParams(TaskParams):
             (:class:`~gauche_pin.simulation.surface.SurfaceParams`); its
             ``seed`` defaults to the run's.
 
+        Those six not given (None) are the preset's
+        (:func:`~gauche_pin.simulation.tooling.tooling`): a 2 mm tip, a
+        20 N/mm holder and ideal surfaces on the idealised presets, the
+        fitted hardware on ``hardware_1989`` and ``hardware_1989_serial``;
+        :meth:`tooling` resolves them. A ``[task.surface]`` table replaces
+        the preset's surface as a whole.
+
     And those of :class:`~gauche_pin.tasks.base.TaskParams` (name,
     preset, seed, max_time, calibration).
     """
@@ -195,18 +203,27 @@ class ContourParams(TaskParams):
     line_fit: bool = False
     line_fit_tolerance: float = param(3e-4, unit="m", gt=0.0, le=0.01)
     line_fit_points: int = param(25, ge=3)
-    r_tool: float = param(2e-3, unit="m", gt=0.0, le=0.02)
-    tool_stiffness: float = param(2e4, unit="N/m", ge=1e2, le=1e7)
-    holder_damping: float = param(343.0, unit="N·s/m", ge=0.0, le=1e4)
-    holder_lateral_stiffness: float = param(2e4, unit="N/m", ge=1e2, le=1e7)
-    holder_lateral_damping: float = param(490.0, unit="N·s/m", ge=0.0, le=1e4)
-    surface: SurfaceParams = dataclasses.field(default_factory=SurfaceParams)
+    r_tool: float | None = param(None, unit="m", gt=0.0, le=0.02)
+    tool_stiffness: float | None = param(None, unit="N/m", ge=1e2, le=1e7)
+    holder_damping: float | None = param(None, unit="N·s/m", ge=0.0, le=1e4)
+    holder_lateral_stiffness: float | None = param(None, unit="N/m", ge=1e2, le=1e7)
+    holder_lateral_damping: float | None = param(None, unit="N·s/m", ge=0.0, le=1e4)
+    surface: SurfaceParams | None = None
+
+    def tooling(self) -> Tooling:
+        """The run's tool, holder and surface: the keys given, the others the
+        preset's (:func:`~gauche_pin.simulation.tooling.tooling`)."""
+        base = tooling(self.preset, self.object)
+        given = {f.name: getattr(self, f.name) for f in dataclasses.fields(Tooling)
+                 if getattr(self, f.name) is not None}
+        return dataclasses.replace(base, **given) if given else base
 
     def check(self) -> None:
         super().check()
         check_object(self.object)
+        hardware = self.tooling()
         try:  # the holder's passivity bound and the magnet edges, named as task keys
-            Surface(OUTLINES[self.object](), self.surface)
+            Surface(OUTLINES[self.object](), hardware.surface)
             self._scene((0.0, 0.0, 0.0))
         except ConfigurationError as exc:
             key = exc.key if exc.key is None or exc.key.startswith("holder") \
@@ -218,21 +235,21 @@ class ContourParams(TaskParams):
                 f"must lie within the object's thickness [{outline.z_min}, {outline.z_max}] m, "
                 f"got {self.tool_height!r}", key="tool_height")
         inside = float(outline.signed_distance(np.array([self.start]))[0][0])
-        if not inside > self.r_tool:
+        if not inside > hardware.r_tool:
             raise ConfigurationError(
                 f"must be outside the {self.object} by more than the tool's radius "
-                f"{self.r_tool} m (it is {inside:.4g} m from the outline), got {self.start!r}",
+                f"{hardware.r_tool} m (it is {inside:.4g} m from the outline), got {self.start!r}",
                 key="start")
 
     def _scene(self, tool: tuple[float, float, float]) -> ObjectScene:
         """The scene of these keys with the tool at ``tool`` (base frame) [m];
         the surface's realisation is the run's seed unless it gives one."""
-        surface = self.surface
+        h = self.tooling()
+        surface = h.surface
         if surface.seed is None:
             surface = dataclasses.replace(surface, seed=self.seed)
-        return ObjectScene(self.object, tool, self.r_tool, self.tool_stiffness,
-                           self.holder_damping, self.holder_lateral_stiffness,
-                           self.holder_lateral_damping, surface)
+        return ObjectScene(self.object, tool, h.r_tool, h.tool_stiffness, h.holder_damping,
+                           h.holder_lateral_stiffness, h.holder_lateral_damping, surface)
 
 
 class ContourTask(FollowingTask):
@@ -271,7 +288,7 @@ class ContourTask(FollowingTask):
     def metadata(self, robot: Robot) -> dict[str, Any]:
         p = self.params
         return {"object": p.object, "tool_position": self.tool_position(robot).tolist(),
-                "r_tool": p.r_tool, "tool_height": p.tool_height}
+                "r_tool": p.tooling().r_tool, "tool_height": p.tool_height}
 
     def figures(self, log: RunLog, folder: Path) -> list[Path]:
         """The report's figures of the run (§2.5.1), named after their
@@ -298,7 +315,8 @@ class ContourTask(FollowingTask):
         if norm < 1e-9:
             return f"the search velocity does not move the tool in the {p.object}'s plane"
         s = np.arange(0.0, _HINT_REACH, _HINT_STEP)
-        gap = outline.signed_distance(np.asarray(p.start) + s[:, None] * (d / norm))[0] - p.r_tool
+        line = np.asarray(p.start) + s[:, None] * (d / norm)
+        gap = outline.signed_distance(line)[0] - p.tooling().r_tool
         hit = np.flatnonzero(gap <= 0.0)
         if hit.size:
             return (f"the {p.object} is {1e3 * s[hit[0]]:.1f} mm from start {list(p.start)} m "

@@ -228,7 +228,8 @@ class FollowingTask(Task):
         :mod:`gauche_pin.tasks.batch`)."""
         if "mean_force_N" not in s:
             return []
-        from .post.report import LINK_WORDS, link_of
+        from ..simulation.tooling import FITTED_PRESETS
+        from .post.report import LINK_WORDS, compared_preset, link_of
 
         link = link_of(metadata)
         runs = self.report_runs()
@@ -236,7 +237,14 @@ class FollowingTask(Task):
         length = show(_scaled(s["contour_length_m"], 1e3), "mm", ".1f")
         lines = [f"  contour length followed: {length}, "
                  f"{show(s['n_losses'], 'contact losses', 'g')}"]
-        if report is not None:
+        compared, preset = compared_preset(metadata)
+        if report is not None and not compared:
+            fitted = next((f for f, lk in FITTED_PRESETS.items() if lk == report.link), None)
+            lines.append(f"  the report's figures (§{report.section}, {LINK_WORDS[report.link]}) "
+                         f"are compared on the hardware fitted to them only: --preset {fitted}"
+                         f" (this run's {preset!r} is an idealised main gauche)")
+            report = None
+        elif report is not None:
             lines.append(f"  the report's figures: {report.conditions()}"
                          + _differs(report, metadata) + (f" ({report.note})" if report.note
                                                          else ""))
@@ -262,6 +270,9 @@ class FollowingTask(Task):
             key = f"band_{band['low_N']:g}_{band['high_N']:g}"
             lines.append(f"  contour length with the force in {band['low_N']:g}-"
                          f"{band['high_N']:g} N: {beside(key, band['percent'], '%')}")
+        if report is not None and not isinstance(s["mean_force_N"], list | tuple):
+            lines.append("  one episode: its statistics vary from seed to seed; --seeds 10 "
+                         "gives their median and spread")
         held = s.get("n_held", 0)
         if np.any(np.asarray(held, dtype=float) > 0):
             lines.append(f"  left out of the force statistics: {show(held, 'samples', 'g')} "

@@ -20,7 +20,8 @@ from typing import Any
 
 from ...hardware.params import PRESETS
 
-__all__ = ["LINK_FRENCH", "LINK_WORDS", "ReportFigure", "ReportRun", "link_of"]
+__all__ = ["LINK_FRENCH", "LINK_WORDS", "ReportFigure", "ReportRun", "compared_preset",
+           "link_of"]
 
 LINK_WORDS: dict[str, str] = {"shared_memory": "bus-to-bus (shared-memory) link",
                               "serial_link": "serial link"}
@@ -133,3 +134,26 @@ def link_of(metadata: Mapping[str, Any]) -> str | None:
         return None
     name = preset.split("+", 1)[0]
     return name if name in LINK_WORDS else None
+
+
+def compared_preset(metadata: Mapping[str, Any]) -> tuple[bool, str | None]:
+    """(whether a run's statistics are compared with the report's, the
+    emulator preset it ran on or None).
+
+    The report's figures are the 1989 hardware's: a run is compared with
+    them on a robot that is not an emulator (real hardware), and on an
+    emulator only on a preset fitted to that hardware
+    (:data:`~gauche_pin.simulation.tooling.FITTED_PRESETS`). The idealised
+    presets answer what a controller does on an idealised main gauche,
+    which the report's numbers do not measure.
+    """
+    from ...simulation.tooling import FITTED_PRESETS
+
+    robot = metadata.get("robot")
+    robot = robot if isinstance(robot, Mapping) else {}
+    server = robot.get("server")
+    preset = robot.get("preset", server.get("preset") if isinstance(server, Mapping) else None)
+    if not isinstance(preset, str):
+        emulated = robot.get("robot") == "emulator" or isinstance(server, Mapping)
+        return (not emulated, None)
+    return (preset.split("+", 1)[0] in FITTED_PRESETS, preset)

@@ -1,0 +1,133 @@
+"""The presets fitted to the 1989 hardware (issue 11, item 3): what they hold,
+how a task takes its scene from them, and that they are the fit's setting."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from gauche_pin.errors import ConfigurationError, OutputPathError
+from gauche_pin.hardware.actuators import OrderPipeline
+from gauche_pin.hardware.params import HARDWARE_1989, PRESETS, EmulatorParams, preset
+from gauche_pin.families import main_gauche
+from gauche_pin.simulation.surface import SurfaceParams
+from gauche_pin.simulation.tooling import (FITTED_PRESETS, HARDWARE_1989_FIT, IDEALISED,
+                                           tooling)
+from gauche_pin.studies import hardware_1989 as fit
+from gauche_pin.tasks import load_task
+
+
+def test_the_fitted_presets_are_the_reports_links_with_the_fitted_values():
+    for name, link in FITTED_PRESETS.items():
+        fitted, base = PRESETS[name], PRESETS[link]
+        knob = "queue_bus" if link == "shared_memory" else "queue_serial"
+        assert fitted.queue_capacity == HARDWARE_1989[knob]
+        assert fitted.force_noise_moving == HARDWARE_1989["force_noise_moving"]
+        same = {f.name for f in dataclasses.fields(EmulatorParams)} - {
+            "name", "queue_capacity", "force_noise_moving"}
+        for key in same:  # the link, its faults and its rates are the report's link's
+            assert getattr(fitted, key) == getattr(base, key), (name, key)
+    # the serial link stacks longer than the bus (the report finds it worse)
+    assert PRESETS["hardware_1989_serial"].order_latency > PRESETS["hardware_1989"].order_latency
+
+
+def test_a_preset_gives_the_contour_scene_its_tool_holder_and_surfaces():
+    assert tooling("shared_memory", "wooden_block") == IDEALISED
+    assert tooling("ideal+overrides", "contactor_coil") == IDEALISED
+    wood = tooling("hardware_1989", "wooden_block")
+    coil = tooling("hardware_1989_serial+overrides", "contactor_coil")
+    assert wood.r_tool == HARDWARE_1989_FIT["r_tool"] == coil.r_tool
+    assert wood.surface.roughness == HARDWARE_1989_FIT["roughness"]
+    assert wood.surface.magnet_force == 0.0 and wood.surface.magnet_edges == ()
+    assert coil.surface.magnet_edges == (5, 15)
+    assert coil.surface.magnet_force == HARDWARE_1989_FIT["magnet_force"]
+
+
+def test_a_tasks_own_keys_replace_the_presets_and_a_surface_table_replaces_it_whole():
+    task = load_task("contour_wood")
+    assert task.params.r_tool is None and task.params.tooling() == IDEALISED
+    fitted = task.replace(preset="hardware_1989")
+    assert fitted.params.tooling() == tooling("hardware_1989", "wooden_block")
+    own = fitted.replace(r_tool=1e-3, surface=SurfaceParams(chips=5.0))
+    t = own.params.tooling()
+    assert t.r_tool == 1e-3 and t.surface == SurfaceParams(chips=5.0)
+    assert t.tool_stiffness == tooling("hardware_1989", "wooden_block").tool_stiffness
+    # the scene the run builds is the resolved one, its surface seeded by the run
+    scene = fitted.replace(seed=7).scene(main_gauche())
+    contact = scene.contacts(main_gauche())[0]
+    assert contact.r_tool == HARDWARE_1989_FIT["r_tool"]
+    with pytest.raises(ConfigurationError, match="r_tool"):
+        task.replace(r_tool=-1e-3)
+
+
+def test_the_fit_setting_of_the_presets_builds_the_fitted_presets_runs():
+    """The fit evaluates knobs on the idealised link presets; the fitted
+    presets must be the same hardware: the same emulator values and the same
+    scene for every case."""
+    setting = {**fit.base_setting(), **HARDWARE_1989_FIT,
+               **{k: v for k, v in HARDWARE_1989.items()}}
+    law_gain = load_task("contour_wood").with_controller("report_law").controller_table.get(
+        "force_gain")
+    if law_gain is not None:
+        setting["force_gain"] = law_gain
+    for case in fit.CASES:
+        studied = fit.case_task(case, setting)
+        shipped = fit.fitted_task(case)
+        a, b = studied.emulator_params, shipped.emulator_params
+        for f in dataclasses.fields(EmulatorParams):
+            if f.name != "name":
+                assert getattr(a, f.name) == getattr(b, f.name), (case.label, f.name)
+        sa, sb = studied.params.tooling(), shipped.params.tooling()
+        assert dataclasses.replace(sa, surface=None) == dataclasses.replace(sb, surface=None)
+        assert sa.surface == sb.surface, case.label
+        assert studied.controller_table["force_setpoint"] == case.setpoint
+        assert shipped.controller_table["force_setpoint"] == case.setpoint
+
+
+def test_velocity_orders_are_whole_units_of_the_controllers_unit():
+    g = main_gauche()
+    unit = 6.1e-5
+    p = preset("shared_memory", velocity_unit=unit, queue_service_period=0.0,
+               link_latency=0.0)
+    pipe = OrderPipeline(p, g)
+    v = np.array([1e-5, 4e-5, -9.2e-5, 3.05e-5 + 1e-9, 0.05, -0.05])
+    status = pipe.velocity(v, 0)
+    expected = np.array([0.0, unit, -2 * unit, unit, 0.02, -0.02])  # then the jacks' 2 cm/s
+    assert status.sent == pytest.approx(expected, abs=1e-15)
+    assert status.saturated.tolist() == [False] * 4 + [True, True]
+    assert pipe.jack_speeds(0, g.nominal_leg_lengths) == pytest.approx(expected, abs=1e-15)
+    # without a unit: the DAC's 9.8 µm/s
+    dac = OrderPipeline(preset("shared_memory", queue_service_period=0.0, link_latency=0.0), g)
+    sent = dac.velocity(v, 0).sent
+    lsb = g.legs.velocity_unit
+    assert np.allclose(sent[:4] / lsb, np.rint(sent[:4] / lsb)) and lsb < 1e-5
+    with pytest.raises(ConfigurationError, match="velocity_unit"):
+        preset("shared_memory", velocity_unit=0.0)
+
+
+def test_the_validation_table_puts_each_controllers_median_and_range_beside_the_report():
+    study = {"seeds": 10, "controllers": ["report_law", "hybrid_force"], "cases": {
+        "wood_shared_memory": {"targets": {"mean_contact": 5.8, "band_2.5_7.5": 70.0},
+                               "controllers": {
+                                   "report_law": {"median": {"mean_contact": 5.5,
+                                                             "band_2.5_7.5": 66.0},
+                                                  "range": {"mean_contact": [5.0, 6.25],
+                                                            "band_2.5_7.5": [60.0, 71.5]}},
+                                   "hybrid_force": {"median": {"mean_contact": 5.1,
+                                                               "band_2.5_7.5": None},
+                                                    "range": {"mean_contact": [5.0, 5.2],
+                                                              "band_2.5_7.5": [None, None]}}}}}}
+    text = fit.validation_table(study)
+    assert "Medians over 10 seeds" in text
+    assert "| wood_shared_memory | mean_contact | 5.8 | 5.50 [5.00-6.25] | 5.10 [5.00-5.20] |" \
+        in text
+    assert "| wood_shared_memory | band_2.5_7.5 | 70 | 66.00 [60.00-71.50] | n/a [n/a-n/a] |" \
+        in text
+
+
+def test_a_validation_refuses_a_folder_with_results_before_running(tmp_path):
+    (tmp_path / "earlier.json").write_text("{}")
+    with pytest.raises(OutputPathError, match="already holds 1 entry"):
+        fit.validate(tmp_path, seeds=1)

@@ -171,3 +171,19 @@ def test_errors_are_written_in_utf8_not_escaped() -> None:
     assert line.count("\n") == 1 and "\\u" not in line
     assert json.loads(line)["message"] == ("rotation matrix is not in SO(3): max|RᵀR − I| = 3 "
                                            "(limit 1e-08), det R = 2 (must be +1)")
+
+
+def test_a_reader_that_closes_early_ends_the_command_without_a_traceback(tmp_path):
+    """``gauche-pin run ... | head -1``: the reader is gone before the
+    summary is printed; the run's files are written and no traceback shows."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gauche_pin.cli", "run", "contour_wood", "--quiet",
+         "--distance", "0.002", "--out", str(tmp_path / "wood")],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert proc.stdout is not None and proc.stderr is not None
+    proc.stdout.close()  # the reader leaves at once
+    err = proc.stderr.read().decode()
+    code = proc.wait(timeout=300)
+    assert "Traceback" not in err and "BrokenPipeError" not in err, err
+    assert code == 141
+    assert (tmp_path / "wood" / "stats.json").is_file()

@@ -4,19 +4,22 @@ how a task takes its scene from them, and that they are the fit's setting."""
 from __future__ import annotations
 
 import dataclasses
+import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from gauche_pin.errors import ConfigurationError, OutputPathError
+from gauche_pin.families import main_gauche
 from gauche_pin.hardware.actuators import OrderPipeline
 from gauche_pin.hardware.params import HARDWARE_1989, PRESETS, EmulatorParams, preset
-from gauche_pin.families import main_gauche
 from gauche_pin.simulation.surface import SurfaceParams
-from gauche_pin.simulation.tooling import (FITTED_PRESETS, HARDWARE_1989_FIT, IDEALISED,
-                                           tooling)
+from gauche_pin.simulation.tooling import FITTED_PRESETS, HARDWARE_1989_FIT, IDEALISED, tooling
 from gauche_pin.studies import hardware_1989 as fit
 from gauche_pin.tasks import load_task
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_the_fitted_presets_are_the_reports_links_with_the_fitted_values():
@@ -82,6 +85,7 @@ def test_the_fit_setting_of_the_presets_builds_the_fitted_presets_runs():
         sa, sb = studied.params.tooling(), shipped.params.tooling()
         assert dataclasses.replace(sa, surface=None) == dataclasses.replace(sb, surface=None)
         assert sa.surface == sb.surface, case.label
+        assert studied.params.start == shipped.params.start, case.label
         assert studied.controller_table["force_setpoint"] == case.setpoint
         assert shipped.controller_table["force_setpoint"] == case.setpoint
 
@@ -131,3 +135,109 @@ def test_a_validation_refuses_a_folder_with_results_before_running(tmp_path):
     (tmp_path / "earlier.json").write_text("{}")
     with pytest.raises(OutputPathError, match="already holds 1 entry"):
         fit.validate(tmp_path, seeds=1)
+
+
+RECORD = ROOT / "docs" / "hardware_1989"
+
+
+def test_the_shipped_presets_are_the_recorded_fits_best_setting():
+    """docs/hardware_1989/fit.json records the fit (every evaluation, its
+    cost); the presets must hold its best setting, so that the record never
+    describes other hardware than the one shipped."""
+    record = json.loads((RECORD / "fit.json").read_text())
+    best = min(record["history"], key=lambda h: h["misfit"])
+    assert record["setting"] == best["setting"] and record["misfit"] == best["misfit"]
+    shipped = {**HARDWARE_1989, **HARDWARE_1989_FIT}
+    for name, value in record["setting"].items():
+        if name in shipped:
+            assert shipped[name] == pytest.approx(value), name
+        elif name == "force_gain":  # the law's c_p, its default
+            law = load_task("contour_wood").with_controller("report_law")
+            assert law.make_controller(0.016, 0.0).params.force_gain == value
+        else:  # a knob not in the presets keeps the fit's base everywhere
+            knob = next(k for k in fit.KNOBS if k.name == name)
+            assert value == knob.base, name
+    assert set(shipped) <= set(record["setting"])
+    assert record["evaluations"] == len(record["history"]) <= record["budget"]
+
+
+# -- the validation record: the report's law on the fitted presets, 10 seeds -------------
+
+def _validation() -> dict:
+    return json.loads((RECORD / "validation.json").read_text())
+
+
+def _law(label: str) -> dict:
+    return _validation()["cases"][label]["controllers"]["report_law"]
+
+
+def test_the_validation_ran_both_controllers_on_the_same_ten_seeds_of_the_fitted_presets():
+    study = _validation()
+    assert study["seeds"] >= 10 and study["controllers"] == ["report_law", "hybrid_force"]
+    for case in fit.CASES:
+        row = study["cases"][case.label]
+        assert row["targets"] == case.targets
+        fitted = next(f for f, link in FITTED_PRESETS.items() if link == case.preset)
+        for name in study["controllers"]:
+            r = row["controllers"][name]
+            assert r["preset"] == fitted and r["seeds"] == list(range(study["seeds"]))
+            batch = json.loads((RECORD / case.label / name / "stats.json").read_text())
+            assert batch["preset"] == fitted and batch["seeds"] == r["seeds"]
+            per_seed = [e["stats"]["mean_contact_force_N"] for e in batch["episodes"]]
+            assert len(per_seed) == study["seeds"]
+            assert r["median"]["mean_contact"] == pytest.approx(float(np.median(per_seed)))
+            assert batch["median_and_spread"]["mean_contact_force_N"]["median"] == pytest.approx(
+                r["median"]["mean_contact"])
+
+
+_OPEN = "issue 11 open: "
+
+
+@pytest.mark.parametrize("label", [
+    "coil_shared_memory",
+    pytest.param("wood_shared_memory", marks=pytest.mark.xfail(
+        strict=True, reason=_OPEN + "the wood keeps 56 % and 9 % (report 70 % and 26 %)")),
+])
+def test_the_laws_band_shares_land_within_ten_points_of_the_reports(label):
+    law = _law(label)
+    targets = _validation()["cases"][label]["targets"]
+    for key in ("band_2.5_7.5", "band_4.5_5.5"):
+        assert abs(law["median"][key] - targets[key]) <= 10.0, (label, key, law["median"][key])
+
+
+_NO_EXCESS = pytest.mark.xfail(strict=True, reason=_OPEN + "the fitted emulator's mean contact "
+                               "force stays within 15 % of the set-point; the report's is "
+                               "33-72 % above it")
+
+
+@pytest.mark.parametrize("label", [
+    pytest.param("coil_serial_link", marks=_NO_EXCESS),
+    pytest.param("coil_shared_memory", marks=_NO_EXCESS),
+    "wood_shared_memory",
+    pytest.param("spanner_serial_link", marks=_NO_EXCESS),
+])
+def test_the_laws_mean_contact_force_lands_within_15_percent_of_the_reports(label):
+    law = _law(label)
+    target = _validation()["cases"][label]["targets"]["mean_contact"]
+    assert abs(law["median"]["mean_contact"] - target) <= 0.15 * target
+
+
+def test_the_serial_links_excess_over_the_setpoint_is_above_the_buss():
+    """§2.5.1.1: 72 % on the serial link against 33 % on the bus. The fitted
+    emulator's are far smaller, but every serial seed's is above every bus
+    seed's: the serial link's deeper stack (5 s against 3 s)."""
+    serial = _law("coil_serial_link")
+    bus = _law("coil_shared_memory")
+    assert serial["median"]["excess"] > bus["median"]["excess"]
+    assert serial["range"]["excess"][0] > bus["range"]["excess"][1]
+
+
+def test_the_qp_controller_is_measured_on_the_same_fitted_hardware():
+    """Item 5's comparison is in the record, and what it shows stays true:
+    on a 3-5 s order stack the project's QP controller, built for a prompt
+    link, keeps far less of the contour in band than the report's law."""
+    study = _validation()
+    for label in ("coil_shared_memory", "wood_shared_memory"):
+        law = study["cases"][label]["controllers"]["report_law"]["median"]
+        qp = study["cases"][label]["controllers"]["hybrid_force"]["median"]
+        assert qp["band_2.5_7.5"] < law["band_2.5_7.5"] - 20.0, label

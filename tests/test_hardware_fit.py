@@ -29,7 +29,8 @@ def test_the_cases_are_the_reports_four_runs_with_its_numbers():
 
 def test_every_knobs_base_and_high_are_on_its_grid_and_it_says_why():
     for k in fit.KNOBS:
-        assert k.base in k.grid and k.high in k.grid and list(k.grid) == sorted(k.grid), k.name
+        assert (k.base is None or k.base in k.grid) and k.high in k.grid, k.name
+        assert list(k.grid) == sorted(k.grid), k.name
         assert k.where in ("task", "surface", "emulator", "controller") and len(k.why) > 20
 
 
@@ -58,6 +59,19 @@ def test_a_setting_becomes_the_cases_task():
         fit.case_task(case, {"tip": 1.0})
     with pytest.raises(ConfigurationError, match="r_tool"):
         fit.case_task(case, {"r_tool": -1.0})
+
+
+def test_a_knob_without_a_base_leaves_each_task_its_own_value():
+    """μ̂ has no base: the base setting keeps each object's own (the coil's
+    0.15, the wood's 0.3); a setting that gives it sets it for every case."""
+    assert "friction_estimate" not in fit.base_setting()
+    by = {c.label: c for c in fit.CASES}
+    own = {label: fit.case_task(by[label], fit.base_setting()).controller_table[
+        "friction_estimate"] for label in ("coil_shared_memory", "wood_shared_memory")}
+    assert own == {"coil_shared_memory": 0.15, "wood_shared_memory": 0.3}
+    given = {**fit.base_setting(), "friction_estimate": 0.45}
+    for case in fit.CASES:
+        assert fit.case_task(case, given).controller_table["friction_estimate"] == 0.45
 
 
 def test_the_misfit_is_the_sum_of_relative_and_band_errors():

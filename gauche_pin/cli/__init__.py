@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 
@@ -89,7 +90,22 @@ def _error(exc: GauchePinError) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``gauche-pin`` console script; returns the exit code."""
+    """Entry point of the ``gauche-pin`` console script; returns the exit code.
+
+    A reader that closes the output early (``gauche-pin run ... | head``)
+    ends the command quietly: the run's files are written before its
+    summary is printed."""
+    try:
+        return _main(argv)
+    except BrokenPipeError:
+        # Python would report the broken pipe again when it flushes stdout at
+        # exit: point stdout at /dev/null first.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141  # a shell's status for SIGPIPE (128 + 13)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     for stream in (sys.stdout, sys.stderr):
         _utf8(stream)
     args = _parser().parse_args(argv)

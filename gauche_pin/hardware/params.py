@@ -1,6 +1,6 @@
 """Emulator parameters: every fault of the real main gauche as data.
 
-:class:`EmulatorParams` is a frozen dataclass; :func:`preset` gives the three
+:class:`EmulatorParams` is a frozen dataclass; :func:`preset` gives the
 presets and :meth:`EmulatorParams.from_toml` reads a TOML file (a preset
 plus overrides). Each field cites the report section it comes from.
 
@@ -344,8 +344,8 @@ _FAULTY: dict[str, Any] = dict(
 )
 
 HARDWARE_1989: dict[str, Any] = {
-    "queue_bus": 100,
-    "queue_serial": 50,
+    "queue_bus": 150,
+    "queue_serial": 62,
     "force_noise_moving": 1.0,
 }
 """The emulator's values fitted to the 1989 hardware (knob names of
@@ -353,7 +353,11 @@ HARDWARE_1989: dict[str, Any] = {
 stacks behind the bus-to-bus link and behind the serial link (one served per
 ``queue_service_period``, so a backlog of ``queue_bus`` × 20 ms and
 ``queue_serial`` × 80 ms), and the gauges' extra noise while the jacks run
-[counts]. The scene's fitted values are
+[counts]. The fit recorded in ``docs/hardware_1989/fit.json`` moved the
+stacks (100 → 150 and 50 → 62 orders: 3 s and 5 s of backlog); the noise is
+its starting value. Both depths are **inferred**: §2.3 says only that the
+velocity orders pile up and are "en général pas exécutée[s] immédiatement".
+The scene's fitted values are
 :data:`gauche_pin.simulation.tooling.HARDWARE_1989_FIT`."""
 
 _SHARED_MEMORY: dict[str, Any] = dict(link_period=0.016, link_latency=0.004,

@@ -83,8 +83,8 @@ def _hardware_1989(object_: str) -> Tooling:
 
 
 HARDWARE_1989_FIT: dict[str, float] = {
-    "r_tool": 5e-4,
-    "tool_stiffness": 2e4,
+    "r_tool": 3e-4,
+    "tool_stiffness": 3e4,
     "roughness": 1e-5,
     "static_ratio": 1.3,
     "friction_variation": 0.2,
@@ -94,7 +94,10 @@ HARDWARE_1989_FIT: dict[str, float] = {
 """The fitted scene knobs (names of
 :data:`gauche_pin.studies.hardware_1989.KNOBS`): tip radius [m], holder
 stiffness [N/m], roughness [m], μ_s/μ, friction variation, chips [1/m],
-the coil's magnet pull [N]."""
+the coil's magnet pull [N]. The fit recorded in ``docs/hardware_1989/fit.json``
+moved the tip (0.5 → 0.3 mm) and the holder (20 → 30 N/mm); the surface's
+values are its starting ones (its budget ended before their turn), each
+within the plausible range its knob states."""
 
 
 def tooling(preset: str, object_: str) -> Tooling:

@@ -21,18 +21,28 @@ setting of them, and measures how far the statistics land from the report's:
   every knob (each moved to its ``high`` value from the base);
 * :func:`fit` -- a coordinate search over the knobs (each tried at its grid
   neighbours in turn, the better kept, until none improves or the budget is
-  spent), on shortened episodes.
+  spent), on shortened episodes, saved after every evaluation;
+* :func:`validate` -- the fitted presets (``hardware_1989``,
+  ``hardware_1989_serial``) with the report's law and the QP controller,
+  the same seeds for both, each batch's ``stats.json`` and a table of the
+  medians and ranges beside the report's values.
 
 The command line writes each study's JSON and a Markdown table::
 
     python -m gauche_pin.studies.hardware_1989 sensitivity --seeds 2 --distance 0.08 --out DIR
-    python -m gauche_pin.studies.hardware_1989 fit --seeds 2 --distance 0.08 --budget 40 --out DIR
+    python -m gauche_pin.studies.hardware_1989 fit --seeds 1 --distance 0.05 --budget 8 --out DIR
+    python -m gauche_pin.studies.hardware_1989 validate --seeds 10 --distance 0.05 --out DIR
 
-**Shortened episodes.** A whole contour is 200-500 s of robot time; the
-study follows ``distance`` of contour from the first contact instead (a
+**Shortened episodes.** A whole contour is 200-500 s of robot time on the
+idealised presets and several times that on the fitted ones, where the
+law's force swings make it crawl (30 mm of the wood took 421 s); the
+studies follow ``distance`` of contour from the first contact instead (a
 fraction of the outline, with its corners), which changes the statistics'
-mix of corners and faces a little. The fitted setting is checked afterwards
-on whole contours with 10 seeds.
+mix of corners and faces a little. ``--distance 0`` follows whole contours.
+
+The fit's record is ``docs/hardware_1989/`` (``fit.json``, ``fit.md``, and
+the validation's ``validation.md``): measurements on a 2-core VM, whose
+episodes are deterministic per seed there.
 """
 
 from __future__ import annotations
@@ -54,7 +64,7 @@ from .._outputs import output_folder
 from ..errors import ConfigurationError, GauchePinError
 from ..tasks import load_task
 from ..tasks.base import Task
-from ..tasks.batch import BatchResult, Episode, _episode, _init_worker, run_seeds
+from ..tasks.batch import BatchResult, Episode, _episode, _init_worker
 from ..tasks.contour import REPORT_FIGURES
 
 __all__ = ["CASES", "KNOBS", "Case", "Knob", "case_task", "evaluate", "fit", "misfit",
@@ -127,7 +137,9 @@ class Knob:
             key) or ``"controller"`` (a ``[controller]`` key of the law).
         key: the key there.
         grid: the values it may take, ascending (the fit moves along them).
-        base: its value in the base setting (one of the grid's).
+        base: its value in the base setting (one of the grid's); None: not
+            in the base setting, each task keeps its own value (a fit
+            moves it only from a start that gives it).
         high: its value in the sensitivity study.
         objects: the objects it applies to (empty: all).
         links: the links (presets) it applies to (empty: all).
@@ -138,7 +150,7 @@ class Knob:
     where: str
     key: str
     grid: tuple[float, ...]
-    base: float
+    base: float | None
     high: float
     objects: tuple[str, ...] = ()
     links: tuple[str, ...] = ()
@@ -187,6 +199,13 @@ KNOBS: tuple[Knob, ...] = (
     Knob("force_gain", "controller", "force_gain", (5e-4, 1e-3, 2e-3, 3e-3, 5e-3, 8e-3), 1e-3,
          5e-3, why="c_p of the report's proportional regulator, which it does not print: "
                    "0.05-0.8 (mm/s)/N, a force loop of 0.1-1.6 s⁻¹·(k/10 N/mm)"),
+    Knob("friction_estimate", "controller", "friction_estimate", (0.15, 0.3, 0.45, 0.6, 0.8),
+         None, 0.6,
+         why="the report's law corrects the force by 'un modèle de frottement sec à "
+             "coefficient constant, du moins au premier passage' (§2.5): one μ̂ for a run, "
+             "which it does not print; 0.15-0.8 spans the dry contacts of plastic, wood and "
+             "steel. Above the true μ it tilts the tangent into the object, a bias the "
+             "stack's delay amplifies into a contact force above the set-point (inferred)"),
     Knob("force_noise_moving", "emulator", "force_noise_moving", (0.0, 1.0, 2.0, 3.0), 1.0,
          3.0, why="the switching drives' noise on the gauges while the jacks run (§2.3), "
                   "within §2.4.1's error table (at most 4 counts of total noise)"),
@@ -200,8 +219,8 @@ aimant"); which two edges the report does not say (inferred)."""
 
 
 def base_setting() -> dict[str, float]:
-    """Every knob at its base value."""
-    return {k.name: k.base for k in KNOBS}
+    """Every knob at its base value (those with a base)."""
+    return {k.name: k.base for k in KNOBS if k.base is not None}
 
 
 def case_task(case: Case, setting: dict[str, float], *, distance: float | None = None,
@@ -236,10 +255,8 @@ def case_task(case: Case, setting: dict[str, float], *, distance: float | None =
          "controller": law}[knob.where][knob.key] = value
     if surface.get("magnet_force", 0.0) > 0.0:
         surface["magnet_edges"] = MAGNET_EDGES[obj]
-    if "r_tool" in changes:  # keep the start 0.5 mm off the object for the tip
-        u, v = task.params.start
-        old = task.params.tooling().r_tool
-        changes["start"] = (u, v + (old - changes["r_tool"]) * (1.0 if v < 0 else -1.0))
+    if "r_tool" in changes:
+        changes["start"] = _start_for_tip(task, changes["r_tool"])
     if surface:
         changes["surface"] = dataclasses.replace(task.params.tooling().surface, **surface)
     if distance is not None:
@@ -250,6 +267,15 @@ def case_task(case: Case, setting: dict[str, float], *, distance: float | None =
     if controller != "hybrid_force":
         task = task.with_controller(controller)
     return task.replace_controller(force_setpoint=case.setpoint, speed=case.speed, **law)
+
+
+def _start_for_tip(task: Task, r_tool: float) -> tuple[float, float]:
+    """The task's start moved along v so that a tip of radius ``r_tool`` [m]
+    starts as far from the object as the task's own tip does (the shipped
+    starts are below or above the object, 0.5 mm off for their 2 mm tip)."""
+    u, v = task.params.start
+    old = task.params.tooling().r_tool
+    return (u, v + (old - r_tool) * (1.0 if v < 0 else -1.0))
 
 
 def _statistics(stats: dict[str, Any]) -> dict[str, float | None]:
@@ -266,40 +292,45 @@ def _statistics(stats: dict[str, Any]) -> dict[str, float | None]:
     return out
 
 
+def _episodes(tasks: dict[Any, Task], seeds: int, jobs: int | None
+              ) -> dict[Any, BatchResult]:
+    """``seeds`` episodes (seeds 0 to seeds − 1) of every task, all in one
+    process pool of ``jobs`` workers (default the machine's cores), so that
+    short and long episodes share the workers; one batch per task."""
+    work = [(key, s) for key in tasks for s in range(seeds)]
+    cores = os.cpu_count() or 1
+    jobs = min(cores if jobs is None else jobs, len(work))
+    done: dict[Any, list[Episode]] = {key: [] for key in tasks}
+    start = time.perf_counter()
+    if jobs <= 1:
+        for key, s in work:
+            done[key].append(_episode(tasks[key], s, None))
+    else:
+        context = multiprocessing.get_context("spawn")
+        with concurrent.futures.ProcessPoolExecutor(jobs, mp_context=context,
+                                                    initializer=_init_worker) as pool:
+            futures = {pool.submit(_episode, tasks[key], s, None): key for key, s in work}
+            for future in concurrent.futures.as_completed(futures):
+                done[futures[future]].append(future.result())
+    wall = time.perf_counter() - start
+    out = {}
+    for key, episodes in done.items():
+        episodes.sort(key=lambda e: e.seed)
+        out[key] = BatchResult(tasks[key].name, tuple(episodes), wall, jobs, (),
+                               episodes[0].metadata)
+    return out
+
+
 def evaluate(setting: dict[str, float], *, seeds: int = 2, distance: float | None = 0.08,
              jobs: int | None = None, cases: Sequence[Case] = CASES,
              controller: str = "report_law") -> dict[str, dict[str, float | None]]:
     """Every case's statistics on ``setting``: the median over ``seeds``
     episodes (seeds 0 to seeds − 1), by case label and :data:`STATISTICS` key.
-
-    Every case's episodes share one process pool of ``jobs`` workers (default
-    the machine's cores), so a one-seed evaluation still fills them."""
+    Every case's episodes share one process pool (``jobs`` workers)."""
     tasks = {case.label: case_task(case, setting, distance=distance, controller=controller)
              for case in cases}
-    work = [(label, s) for label in tasks for s in range(seeds)]
-    cores = os.cpu_count() or 1
-    jobs = min(cores if jobs is None else jobs, len(work))
-    done: dict[str, list[Episode]] = {label: [] for label in tasks}
-    start = time.perf_counter()
-    if jobs <= 1:
-        for label, s in work:
-            done[label].append(_episode(tasks[label], s, None))
-    else:
-        context = multiprocessing.get_context("spawn")
-        with concurrent.futures.ProcessPoolExecutor(jobs, mp_context=context,
-                                                    initializer=_init_worker) as pool:
-            futures = {pool.submit(_episode, tasks[label], s, None): label
-                       for label, s in work}
-            for future in concurrent.futures.as_completed(futures):
-                done[futures[future]].append(future.result())
-    wall = time.perf_counter() - start
-    out = {}
-    for label, episodes in done.items():
-        episodes.sort(key=lambda e: e.seed)
-        batch = BatchResult(tasks[label].name, tuple(episodes), wall, jobs, (),
-                            episodes[0].metadata)
-        out[label] = _statistics(batch.aggregate())
-    return out
+    return {label: _statistics(batch.aggregate())
+            for label, batch in _episodes(tasks, seeds, jobs).items()}
 
 
 BAND_SCALE = 10.0
@@ -385,7 +416,8 @@ def fit(start: dict[str, float] | None = None, *, seeds: int = 2,
     while improved and len(history) < budget:
         improved = False
         for knob in KNOBS:
-            i = knob.grid.index(setting[knob.name]) if setting[knob.name] in knob.grid else None
+            here = setting.get(knob.name)
+            i = knob.grid.index(here) if here in knob.grid else None
             if i is None:
                 continue
             for j in (i - 1, i + 1):
@@ -399,49 +431,58 @@ def fit(start: dict[str, float] | None = None, *, seeds: int = 2,
     return study()
 
 
-def fitted_task(case: Case, controller: str = "report_law") -> Task:
+def fitted_task(case: Case, controller: str = "report_law", *,
+                distance: float | None = None) -> Task:
     """The task of ``case`` on the fitted preset of its link
-    (``hardware_1989`` or ``hardware_1989_serial``), once round, at the
-    report's F_d and V_d, run by ``controller`` (``"hybrid_force"``: the
-    task's own QP controller)."""
+    (``hardware_1989`` or ``hardware_1989_serial``), at the report's F_d and
+    V_d, run by ``controller`` (``"hybrid_force"``: the task's own QP
+    controller), once round or for ``distance`` [m] of contour."""
     from ..simulation.tooling import FITTED_PRESETS
 
     preset = next(f for f, link in FITTED_PRESETS.items() if link == case.preset)
-    task = load_task(case.task).replace(preset=preset)
+    task = load_task(case.task)
+    fitted = task.replace(preset=preset)
+    task = task.replace(preset=preset,
+                        start=_start_for_tip(task, fitted.params.tooling().r_tool))
+    if distance is not None:
+        task = task.replace(close_contour=False, stop_distance=distance)
     if controller != "hybrid_force":
         task = task.with_controller(controller)
     return task.replace_controller(force_setpoint=case.setpoint, speed=case.speed)
 
 
 VALIDATION_CONTROLLERS = ("report_law", "hybrid_force")
-"""The controllers the validation runs: the report's law, then the QP."""
+"""The controllers the validation runs: the report's law and the QP."""
 
 
-def validate(out: str | Path, *, seeds: int = 10, jobs: int | None = None,
-             controllers: Sequence[str] = VALIDATION_CONTROLLERS,
-             cases: Sequence[Case] = CASES,
-             progress: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """Every case on its fitted preset, once round, ``seeds`` episodes per
-    controller: each batch in ``out/<case>/<controller>/`` (its
-    ``stats.json`` records the preset, the seeds, each episode's statistics
-    and their median and spread), and the medians with their ranges beside
-    the report's values. ``out`` must be new or empty (checked first)."""
+def validate(out: str | Path, *, seeds: int = 10, distance: float | None = None,
+             jobs: int | None = None, controllers: Sequence[str] = VALIDATION_CONTROLLERS,
+             cases: Sequence[Case] = CASES) -> dict[str, Any]:
+    """Every case on its fitted preset, ``seeds`` episodes (seeds 0 to
+    seeds − 1, the same for every controller) per controller, once round or
+    for ``distance`` [m]: each batch's ``stats.json`` (its preset, seeds,
+    every episode's statistics and their median and spread) in
+    ``out/<case>/<controller>/``, and ``validation.json`` and
+    ``validation.md``: the medians and ranges beside the report's values.
+    ``out`` must be new or empty (checked before any episode)."""
     folder = output_folder(out)
-    rows: dict[str, Any] = {}
-    for case in cases:
-        rows[case.label] = {"targets": case.targets, "controllers": {}}
-        for name in controllers:
-            task = fitted_task(case, name)
-            t0 = time.perf_counter()
-            batch = run_seeds(task, seeds, out=folder / case.label / name, jobs=jobs)
-            agg = batch.aggregate()
-            rows[case.label]["controllers"][name] = {
-                "preset": task.params.preset, "seeds": list(batch.seeds),
-                "median": _statistics(agg), "range": _ranges(agg),
-                "stops": batch.stops(), "wall_time_s": time.perf_counter() - t0}
-            if progress is not None:
-                progress(f"{case.label} {name}: {time.perf_counter() - t0:.0f} s")
-    study = {"seeds": seeds, "controllers": list(controllers), "cases": rows}
+    tasks = {(case.label, name): fitted_task(case, name, distance=distance)
+             for case in cases for name in controllers}
+    t0 = time.perf_counter()
+    batches = _episodes(tasks, seeds, jobs)
+    rows: dict[str, Any] = {c.label: {"targets": c.targets, "controllers": {}} for c in cases}
+    for (label, name), batch in batches.items():
+        where = folder / label / name
+        where.mkdir(parents=True)
+        (where / "stats.json").write_text(json.dumps(batch.to_json(), indent=2) + "\n",
+                                          encoding="utf-8")
+        agg = batch.aggregate()
+        rows[label]["controllers"][name] = {
+            "preset": tasks[label, name].params.preset, "seeds": list(batch.seeds),
+            "median": _statistics(agg), "range": _ranges(agg), "stops": batch.stops()}
+    study = {"seeds": seeds, "distance": distance, "controllers": list(controllers),
+             "wall_time_s": time.perf_counter() - t0, "jobs": next(iter(batches.values())).jobs,
+             "cases": rows}
     (folder / "validation.json").write_text(json.dumps(study, indent=2) + "\n",
                                             encoding="utf-8")
     (folder / "validation.md").write_text(validation_table(study), encoding="utf-8")
@@ -468,7 +509,9 @@ def validation_table(study: dict[str, Any]) -> str:
     value and each controller's median [min-max] over the seeds."""
     names = study["controllers"]
     head = ["case", "statistic", "report"] + [f"{n} median [min-max]" for n in names]
-    lines = [f"Medians over {study['seeds']} seeds, whole contours, fitted presets.", "",
+    length = ("whole contours" if study.get("distance") is None
+              else f"{1e3 * study['distance']:g} mm of contour from the first contact")
+    lines = [f"Medians over {study['seeds']} seeds, {length}, fitted presets.", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for label, row in study["cases"].items():
         for key, target in row["targets"].items():
@@ -503,6 +546,31 @@ def sensitivity_table(study: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def fit_table(study: dict[str, Any]) -> str:
+    """The fit's evaluations in Markdown, in order: the knob each changed
+    from the best setting so far (a one-at-a-time step around the fit's
+    path), its misfit and every case's statistics."""
+    head = ["#", "change", "misfit"] + [f"{c.label} {k}" for c in CASES for k in c.targets]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines.append("| | report | | " + " | ".join(f"{c.targets[k]:g}" for c in CASES
+                                                 for k in c.targets) + " |")
+    best: dict[str, float] | None = None
+    best_misfit = math.inf
+    for i, row in enumerate(study["history"], 1):
+        trial = row["setting"]
+        if best is None:
+            change = "start"
+        else:
+            moved = [f"{k} {best[k]:g} → {v:g}" for k, v in trial.items() if best.get(k) != v]
+            change = ", ".join(moved) or "none"
+        cells = [str(i), change, f"{row['misfit']:.2f}"]
+        cells += [_fmt(row["results"][c.label].get(k)) for c in CASES for k in c.targets]
+        lines.append("| " + " | ".join(cells) + " |")
+        if row["misfit"] < best_misfit:
+            best, best_misfit = dict(trial), row["misfit"]
+    return "\n".join(lines) + "\n"
+
+
 def _fmt(x: float | None) -> str:
     return "n/a" if x is None else f"{x:.2f}"
 
@@ -522,7 +590,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.study == "validate":
             validate(args.out, seeds=args.seeds, jobs=args.jobs,
-                     progress=lambda text: print(text, file=sys.stderr, flush=True))
+                     distance=None if args.distance == 0 else args.distance)
             print(f"wrote {args.out}/validation.md", file=sys.stderr)
             return 0
         out = output_folder(args.out)
@@ -542,6 +610,7 @@ def main(argv: list[str] | None = None) -> int:
 
             study = fit(setting, seeds=args.seeds, distance=distance, budget=args.budget,
                         jobs=args.jobs, progress=say, record=save)
+            (out / "fit.md").write_text(fit_table(study), encoding="utf-8")
         else:
             results = evaluate(setting, seeds=args.seeds, distance=distance, jobs=args.jobs)
             study = {"setting": setting, "results": results, "misfit": misfit(results)}

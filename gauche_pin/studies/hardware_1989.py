@@ -48,11 +48,9 @@ episodes are deterministic per seed there.
 from __future__ import annotations
 
 import argparse
-import concurrent.futures
 import dataclasses
 import json
 import math
-import multiprocessing
 import os
 import sys
 import time
@@ -62,9 +60,10 @@ from typing import Any
 
 from .._outputs import output_folder
 from ..errors import ConfigurationError, GauchePinError
+from ..simulation.tooling import FITTED_PRESETS, HARDWARE_1989_MAGNET_EDGES
 from ..tasks import load_task
 from ..tasks.base import Task
-from ..tasks.batch import BatchResult, Episode, _episode, _init_worker
+from ..tasks.batch import BatchResult, Episode, run_episodes
 from ..tasks.contour import REPORT_FIGURES
 
 __all__ = ["CASES", "KNOBS", "Case", "Knob", "case_task", "evaluate", "fit", "misfit",
@@ -212,12 +211,6 @@ KNOBS: tuple[Knob, ...] = (
 )
 """The fitted parameters, their grids and why each range is plausible."""
 
-MAGNET_EDGES = {"contactor_coil": (5, 15)}
-"""The coil's end faces (the left face and the right flange's lower end):
-where a contactor's magnetic circuit ends (§2.5: "sur deux de ces arêtes un
-aimant"); which two edges the report does not say (inferred)."""
-
-
 def base_setting() -> dict[str, float]:
     """Every knob at its base value (those with a base)."""
     return {k.name: k.base for k in KNOBS if k.base is not None}
@@ -254,7 +247,7 @@ def case_task(case: Case, setting: dict[str, float], *, distance: float | None =
         {"task": changes, "surface": surface, "emulator": emulator,
          "controller": law}[knob.where][knob.key] = value
     if surface.get("magnet_force", 0.0) > 0.0:
-        surface["magnet_edges"] = MAGNET_EDGES[obj]
+        surface["magnet_edges"] = HARDWARE_1989_MAGNET_EDGES[obj]
     if "r_tool" in changes:
         changes["start"] = _start_for_tip(task, changes["r_tool"])
     if surface:
@@ -278,17 +271,25 @@ def _start_for_tip(task: Task, r_tool: float) -> tuple[float, float]:
     return (u, v + (old - r_tool) * (1.0 if v < 0 else -1.0))
 
 
-def _statistics(stats: dict[str, Any]) -> dict[str, float | None]:
+def _spread_of(agg: dict[str, Any], key: str) -> dict[str, Any] | None:
+    """The :func:`~gauche_pin.tasks.batch.spread` of the :data:`STATISTICS`
+    key ``key`` in a batch's aggregate (None when it has none)."""
+    name = STATISTICS[key]
+    if name.startswith("band_"):
+        lo, hi = (float(x) for x in name.split("_")[1:])
+        band = next((b for b in agg.get("bands", []) if b["low_N"] == lo
+                     and b["high_N"] == hi), None)
+        return None if band is None else band["percent"]
+    value = agg.get(name)
+    return None if value is None else value
+
+
+def _statistics(agg: dict[str, Any]) -> dict[str, float | None]:
+    """Each statistic's median over a batch's episodes."""
     out: dict[str, float | None] = {}
-    for key, name in STATISTICS.items():
-        if name.startswith("band_"):
-            lo, hi = (float(x) for x in name.split("_")[1:])
-            band = next((b for b in stats.get("bands", []) if b["low_N"] == lo
-                         and b["high_N"] == hi), None)
-            out[key] = None if band is None else band["percent"]["median"]
-        else:
-            value = stats.get(name)
-            out[key] = None if value is None else value["median"]
+    for key in STATISTICS:
+        spread = _spread_of(agg, key)
+        out[key] = None if spread is None else spread["median"]
     return out
 
 
@@ -298,27 +299,15 @@ def _episodes(tasks: dict[Any, Task], seeds: int, jobs: int | None
     process pool of ``jobs`` workers (default the machine's cores), so that
     short and long episodes share the workers; one batch per task."""
     work = [(key, s) for key in tasks for s in range(seeds)]
-    cores = os.cpu_count() or 1
-    jobs = min(cores if jobs is None else jobs, len(work))
-    done: dict[Any, list[Episode]] = {key: [] for key in tasks}
+    jobs = min((os.cpu_count() or 1) if jobs is None else jobs, len(work))
     start = time.perf_counter()
-    if jobs <= 1:
-        for key, s in work:
-            done[key].append(_episode(tasks[key], s, None))
-    else:
-        context = multiprocessing.get_context("spawn")
-        with concurrent.futures.ProcessPoolExecutor(jobs, mp_context=context,
-                                                    initializer=_init_worker) as pool:
-            futures = {pool.submit(_episode, tasks[key], s, None): key for key, s in work}
-            for future in concurrent.futures.as_completed(futures):
-                done[futures[future]].append(future.result())
+    episodes = run_episodes([(tasks[key], s, None) for key, s in work], jobs)
     wall = time.perf_counter() - start
-    out = {}
-    for key, episodes in done.items():
-        episodes.sort(key=lambda e: e.seed)
-        out[key] = BatchResult(tasks[key].name, tuple(episodes), wall, jobs, (),
-                               episodes[0].metadata)
-    return out
+    done: dict[Any, list[Episode]] = {key: [] for key in tasks}
+    for (key, _), episode in zip(work, episodes, strict=True):
+        done[key].append(episode)
+    return {key: BatchResult(tasks[key].name, tuple(eps), wall, jobs, (), eps[0].metadata)
+            for key, eps in done.items()}
 
 
 def evaluate(setting: dict[str, float], *, seeds: int = 2, distance: float | None = 0.08,
@@ -437,8 +426,6 @@ def fitted_task(case: Case, controller: str = "report_law", *,
     (``hardware_1989`` or ``hardware_1989_serial``), at the report's F_d and
     V_d, run by ``controller`` (``"hybrid_force"``: the task's own QP
     controller), once round or for ``distance`` [m] of contour."""
-    from ..simulation.tooling import FITTED_PRESETS
-
     preset = next(f for f, link in FITTED_PRESETS.items() if link == case.preset)
     task = load_task(case.task)
     fitted = task.replace(preset=preset)
@@ -490,17 +477,11 @@ def validate(out: str | Path, *, seeds: int = 10, distance: float | None = None,
 
 
 def _ranges(agg: dict[str, Any]) -> dict[str, list[float | None]]:
-    """Each statistic's [min, max] over the episodes."""
+    """Each statistic's [min, max] over a batch's episodes."""
     out: dict[str, list[float | None]] = {}
-    for key, name in STATISTICS.items():
-        if name.startswith("band_"):
-            lo, hi = (float(x) for x in name.split("_")[1:])
-            band = next((b for b in agg.get("bands", []) if b["low_N"] == lo
-                         and b["high_N"] == hi), None)
-            value = None if band is None else band["percent"]
-        else:
-            value = agg.get(name)
-        out[key] = [None, None] if value is None else [value["min"], value["max"]]
+    for key in STATISTICS:
+        spread = _spread_of(agg, key)
+        out[key] = [None, None] if spread is None else [spread["min"], spread["max"]]
     return out
 
 

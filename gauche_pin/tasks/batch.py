@@ -44,7 +44,8 @@ from .._outputs import clear_earlier_run, output_folder, record_run
 from ..errors import ConfigurationError, MemoryLimitError, OutputPathError, WorkerError
 from .base import Task
 
-__all__ = ["BatchResult", "Episode", "batch_disk", "batch_memory", "run_seeds", "spread"]
+__all__ = ["BatchResult", "Episode", "batch_disk", "batch_memory", "run_episodes", "run_seeds",
+           "spread"]
 
 MAX_SEEDS = 1000
 """The most episodes one batch runs."""
@@ -231,6 +232,57 @@ def _init_worker() -> None:
         os.environ[name] = "1"
 
 
+def _not_in_a_worker(jobs: int | None, who: str) -> None:
+    """Refuse a pool started from a worker that is importing the main script."""
+    if multiprocessing.parent_process() is not None and (jobs is None or jobs > 1):
+        raise WorkerError(f"{who} was called while a batch's worker imported the main "
+                          "script: call it under `if __name__ == '__main__':`")
+
+
+def run_episodes(work: Sequence[tuple[Task, int, str | None]], jobs: int,
+                 done: Callable[[Episode], None] | None = None) -> list[Episode]:
+    """Episodes ``(task, seed, folder)`` run ``jobs`` at a time in spawned
+    workers with one BLAS thread each (1: here, one after the other),
+    returned in the order of ``work``; ``done`` is called as each ends.
+
+    Raises:
+        WorkerError: a worker died (from a script, call this under
+            ``if __name__ == "__main__":``).
+    """
+    _not_in_a_worker(jobs, "run_episodes")
+    if jobs <= 1:
+        out = []
+        for task, seed, folder in work:
+            out.append(_episode(task, seed, folder))
+            if done is not None:
+                done(out[-1])
+        return out
+    results: dict[int, Episode] = {}
+    context = multiprocessing.get_context("spawn")
+    with concurrent.futures.ProcessPoolExecutor(jobs, mp_context=context,
+                                                initializer=_init_worker) as pool:
+        futures = {pool.submit(_episode, task, seed, folder): i
+                   for i, (task, seed, folder) in enumerate(work)}
+        try:
+            for future in concurrent.futures.as_completed(futures):
+                results[futures[future]] = episode = future.result()
+                if done is not None:
+                    done(episode)
+        except concurrent.futures.process.BrokenProcessPool as exc:
+            for f in futures:
+                f.cancel()
+            raise WorkerError(
+                "a worker process of the batch died before finishing its episode; if "
+                "run_seeds is called from a script, call it under `if __name__ == "
+                "'__main__':` (the workers are started fresh and import the script), or "
+                "run it with jobs=1") from exc
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            raise
+    return [results[i] for i in range(len(work))]
+
+
 def run_seeds(task: Task, count: int, *, out: str | Path | None = None, jobs: int | None = None,
               overwrite: bool = False,
               progress: Callable[[Episode, int, int], None] | None = None,
@@ -265,9 +317,7 @@ def run_seeds(task: Task, count: int, *, out: str | Path | None = None, jobs: in
             ``if __name__ == "__main__":``: the workers are spawned and
             import the script).
     """
-    if multiprocessing.parent_process() is not None and (jobs is None or jobs > 1):
-        raise WorkerError("run_seeds was called while a batch's worker imported the main "
-                          "script: call it under `if __name__ == '__main__':`")
+    _not_in_a_worker(jobs, "run_seeds")
     if isinstance(count, bool) or not isinstance(count, int) or not 1 <= count <= MAX_SEEDS:
         raise ConfigurationError(f"must be a whole number of episodes in [1, {MAX_SEEDS}], got "
                                  f"{count!r}", key="seeds")
@@ -303,37 +353,16 @@ def run_seeds(task: Task, count: int, *, out: str | Path | None = None, jobs: in
             paths[s] = str(output_folder(_seed_folder(folder, s), overwrite=overwrite,
                                          what="episode folder"))
     start = time.perf_counter()
-    done: dict[int, Episode] = {}
-    if jobs == 1:
-        for s in seeds:
-            done[s] = _episode(task, s, paths[s])
-            if progress is not None:
-                progress(done[s], len(done), count)
-    else:
-        context = multiprocessing.get_context("spawn")
-        with concurrent.futures.ProcessPoolExecutor(jobs, mp_context=context,
-                                                    initializer=_init_worker) as pool:
-            futures = {pool.submit(_episode, task, s, paths[s]): s for s in seeds}
-            try:
-                for future in concurrent.futures.as_completed(futures):
-                    episode = future.result()
-                    done[episode.seed] = episode
-                    if progress is not None:
-                        progress(episode, len(done), count)
-            except concurrent.futures.process.BrokenProcessPool as exc:
-                for f in futures:
-                    f.cancel()
-                raise WorkerError(
-                    "a worker process of the batch died before finishing its episode; if "
-                    "run_seeds is called from a script, call it under `if __name__ == "
-                    "'__main__':` (the workers are started fresh and import the script), or "
-                    "run it with jobs=1") from exc
-            except BaseException:
-                for f in futures:
-                    f.cancel()
-                raise
+    count_done = 0
+
+    def one_done(episode: Episode) -> None:
+        nonlocal count_done
+        count_done += 1
+        if progress is not None:
+            progress(episode, count_done, count)
+
+    episodes = tuple(run_episodes([(task, s, paths[s]) for s in seeds], jobs, one_done))
     wall = time.perf_counter() - start
-    episodes = tuple(done[s] for s in seeds)
     result = BatchResult(task.name, episodes, wall, jobs, (), episodes[0].metadata)
     if folder is None:
         return result

@@ -126,11 +126,8 @@ def link_of(metadata: Mapping[str, Any]) -> str | None:
             if math.isclose(float(period), PRESETS[name].link_period, rel_tol=1e-9):
                 return name
         return None
-    robot = metadata.get("robot")
-    robot = robot if isinstance(robot, Mapping) else {}
-    server = robot.get("server")
-    preset = robot.get("preset", server.get("preset") if isinstance(server, Mapping) else None)
-    if not isinstance(preset, str):
+    preset, _ = _robot_preset(metadata)
+    if preset is None:
         return None
     name = preset.split("+", 1)[0]
     return name if name in LINK_WORDS else None
@@ -149,11 +146,18 @@ def compared_preset(metadata: Mapping[str, Any]) -> tuple[bool, str | None]:
     """
     from ...simulation.tooling import FITTED_PRESETS
 
+    preset, emulated = _robot_preset(metadata)
+    if preset is None:
+        return (not emulated, None)
+    return (preset.split("+", 1)[0] in FITTED_PRESETS, preset)
+
+
+def _robot_preset(metadata: Mapping[str, Any]) -> tuple[str | None, bool]:
+    """(the emulator preset a run's robot names, its own or its server's, or
+    None; whether the robot is an emulator, local or served)."""
     robot = metadata.get("robot")
     robot = robot if isinstance(robot, Mapping) else {}
     server = robot.get("server")
     preset = robot.get("preset", server.get("preset") if isinstance(server, Mapping) else None)
-    if not isinstance(preset, str):
-        emulated = robot.get("robot") == "emulator" or isinstance(server, Mapping)
-        return (not emulated, None)
-    return (preset.split("+", 1)[0] in FITTED_PRESETS, preset)
+    emulated = robot.get("robot") == "emulator" or isinstance(server, Mapping)
+    return (preset if isinstance(preset, str) else None, emulated)

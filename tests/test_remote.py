@@ -844,8 +844,11 @@ def test_closing_the_server_mid_advance_closes_the_robot_after_the_session():
     with connect(srv) as sock:
         welcome = hello(sock, srv.token)
         sock.sendall(encode_frame(Msg.ADVANCE, 2, encode_advance(welcome["max_advance_ticks"])))
-        time.sleep(0.3)
+        deadline = time.monotonic() + 10.0  # a loaded machine may take a while to start it
+        while not inside and time.monotonic() < deadline:
+            time.sleep(0.01)
         assert inside  # in the middle of 60 s of robot time
+        time.sleep(0.2)
         start = time.monotonic()
         srv.close()
         assert time.monotonic() - start < 3.0  # the ADVANCE stopped at a link period

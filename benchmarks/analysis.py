@@ -63,6 +63,14 @@ def main() -> int:
     t_vec = median_ms_once(lambda: an.atlas(g, "F_x", "x,y", XY8, n=20), repeat=repeat)
     print(f"F_x over 20x20 pose by pose: {t_loop:.1f} ms; as an atlas {t_vec:.2f} ms "
           f"({t_loop / t_vec:.0f}x)")
+    # One singularity classification (Merlet's line-geometry classes, ch. 5)
+    # at the report's singular pose, against the pose's 6x6 Jacobian alone.
+    from gauche_pin.analysis import singularity as sg
+    singular = gp.report_pose(0.0, 0.0, 50.99, 90.0, 0.0, 0.0)
+    t_class = median_ms_once(lambda: sg.classify(g, singular), repeat=max(repeat, 5))
+    t_jac = median_ms_once(lambda: gp.inverse_jacobian(g, singular), repeat=max(repeat, 5))
+    print(f"singularity classification at the report's singular pose: {t_class:.2f} ms "
+          f"({t_class / t_jac:.0f}x one inverse Jacobian)")
     if args.quick:
         return 0
     with tempfile.TemporaryDirectory() as tmp:

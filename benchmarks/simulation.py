@@ -6,8 +6,9 @@ median beside it): the wooden block of §2.5.1.2 pressed against the fixed
 tool with about 5 N (the report's contour-following set-point, §2.5) and
 slid along one face at the report's contour speed (0.04 cm/s), with the
 shared-memory link; and the cost of a step in contact with every
-imperfection of a real object's surface against the ideal block's, measured
-in alternation. Targets on this machine: one step ≤ 60 µs, real-time factor
+imperfection of a real object's surface against the ideal block's, and on the fitted
+preset ``hardware_1989`` with its own tool, holder and block, measured in
+alternation. Targets on this machine: one step ≤ 60 µs, real-time factor
 ≥ 20, the imperfections ≤ 1.3× the ideal step. Everything goes through the
 public API (``Emulator.advance``, ``PlatformDynamics.step``,
 ``Contact.wrench``).
@@ -18,6 +19,7 @@ Usage: python benchmarks/simulation.py [--quick]
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 import sys
 import time
@@ -32,6 +34,7 @@ import gauche_pin as gp
 from gauche_pin.hardware import Emulator
 from gauche_pin.simulation.objects import PlanarObjectContact, wooden_block
 from gauche_pin.simulation.surface import Surface, SurfaceParams
+from gauche_pin.simulation.tooling import tooling
 
 
 def block_contact(emulator: Emulator, penetration: float = 1.7e-3) -> PlanarObjectContact:
@@ -52,14 +55,38 @@ REALISM = SurfaceParams(roughness=3e-5, waviness=5e-5, chips=20.0, steps=10.0,
 the tool presses."""
 
 
-def realism_cost(n: int, rep: int) -> tuple[float, float]:
-    """(ideal, realistic) median cost of one emulator step in contact [µs],
-    the two measured in alternation so that a noisy neighbour hits both."""
+def fitted_contact(emulator: Emulator, penetration: float = 1.9e-3) -> PlanarObjectContact:
+    """The wooden block against the tool the fitted preset gives it
+    (:func:`gauche_pin.simulation.tooling.tooling`): its 0.3 mm tip, its
+    30 N/mm holder and its surface, placed as :func:`block_contact` places
+    the ideal one."""
+    fitted = tooling("hardware_1989", "wooden_block")
+    outline = wooden_block()
+    z0 = emulator.geometry.nominal_pose.translation[2]
+    tool = np.array([0.0, -0.020 - fitted.r_tool + penetration, z0 + 0.015])
+    return PlanarObjectContact(outline, tool, r_tool=fitted.r_tool, k_n=fitted.tool_stiffness,
+                               c_n=fitted.holder_damping, k_t=fitted.holder_lateral_stiffness,
+                               c_t=fitted.holder_lateral_damping,
+                               surface=Surface(outline, dataclasses.replace(fitted.surface,
+                                                                            seed=1)))
+
+
+def realism_cost(n: int, rep: int) -> tuple[float, float, float]:
+    """The median cost of one emulator step in contact [µs]: the ideal block
+    on the idealised shared-memory preset, the block with every imperfection
+    (:data:`REALISM`) on it, and the fitted preset ``hardware_1989`` with its
+    own tool and block (stacked orders, noise while moving, integer velocity
+    orders); the three measured in alternation so that a noisy neighbour
+    hits each."""
     emus = []
-    for surface in (None, REALISM):
-        emu = Emulator.from_preset("shared_memory")
+    for preset, surface in (("shared_memory", None), ("shared_memory", REALISM),
+                            ("hardware_1989", "fitted")):
+        emu = Emulator.from_preset(preset)
         contact = block_contact(emu)
-        if surface is not None:
+        if surface == "fitted":
+            contact = fitted_contact(emu)
+            emu.command_velocity(np.array([1e-5, -1e-5, 2e-5, 0.0, 1e-5, -2e-5]))
+        elif surface is not None:
             contact = PlanarObjectContact(contact.outline, contact.tool_position,
                                           r_tool=contact.r_tool,
                                           surface=Surface(contact.outline, surface))
@@ -69,12 +96,13 @@ def realism_cost(n: int, rep: int) -> tuple[float, float]:
         emus.append(emu)
     batch = 100
     dt = emus[0].params.physics_dt
-    samples: tuple[list[float], list[float]] = ([], [])
+    samples: tuple[list[float], ...] = ([], [], [])
     for _ in range(rep):
         for k, emu in enumerate(emus):
             samples[k].append(median_us(lambda e=emu: e.advance(batch * dt),
                                         number=max(n // batch, 1), repeat=3) / batch)
-    return statistics.median(samples[0]), statistics.median(samples[1])
+    ideal, real, fitted = (statistics.median(s) for s in samples)
+    return ideal, real, fitted
 
 
 def scenario(emulator: Emulator, duration: float) -> tuple[float, float]:
@@ -122,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     contact_only = median_us(lambda: contact.wrench(emu.dynamics.T, emu.dynamics.twist_world,
                                                      dt), number=n, repeat=rep)
 
-    ideal, real = realism_cost(n, rep)
+    ideal, real, fitted = realism_cost(n, rep)
 
     runs = []
     for _ in range(1 if args.quick else 5):  # a fresh emulator each time; the median run
@@ -146,6 +174,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  in contact, ideal block / with every imperfection (texture, friction map, "
           f"static friction, magnet): {ideal:.1f} / {real:.1f} µs = {real / ideal:.2f}×   "
           f"target ≤ 1.30×  {verdict(real / ideal, 1.30)}")
+    print(f"  in contact, idealised preset / fitted hardware_1989 (its tool, holder, surface, "
+          f"stack, noise while moving): {ideal:.1f} / {fitted:.1f} µs = {fitted / ideal:.2f}×   "
+          f"target ≤ 1.30×  {verdict(fitted / ideal, 1.30)}")
     print(f"  {duration:g} s contact scenario (shared memory link, FK + Jinv per tick), "
           f"quickest of {len(runs)} runs (median {statistics.median(walls):.2f} s, "
           f"slowest {walls[-1]:.2f} s):")

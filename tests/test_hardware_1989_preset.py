@@ -151,9 +151,9 @@ def test_the_shipped_presets_are_the_recorded_fits_best_setting():
     for name, value in record["setting"].items():
         if name in shipped:
             assert shipped[name] == pytest.approx(value), name
-        elif name == "force_gain":  # the law's c_p, its default
+        elif name in ("force_gain", "friction_estimate"):  # the law's c_p and μ̂: its own
             law = load_task("contour_wood").with_controller("report_law")
-            assert law.make_controller(0.016, 0.0).params.force_gain == value
+            assert getattr(law.make_controller(0.016, 0.0).params, name) == value, name
         else:  # a knob not in the presets keeps the fit's base everywhere
             knob = next(k for k in fit.KNOBS if k.name == name)
             assert value == knob.base, name
@@ -173,7 +173,7 @@ def _law(label: str) -> dict:
 
 def test_the_validation_ran_both_controllers_on_the_same_ten_seeds_of_the_fitted_presets():
     study = _validation()
-    assert study["seeds"] >= 10 and study["controllers"] == ["report_law", "hybrid_force"]
+    assert study["seeds"] >= 10 and study["controllers"] == list(fit.VALIDATION_CONTROLLERS)
     for case in fit.CASES:
         row = study["cases"][case.label]
         assert row["targets"] == case.targets
@@ -193,51 +193,89 @@ def test_the_validation_ran_both_controllers_on_the_same_ten_seeds_of_the_fitted
 _OPEN = "issue 11 open: "
 
 
-@pytest.mark.parametrize("label", [
-    "coil_shared_memory",
-    pytest.param("wood_shared_memory", marks=pytest.mark.xfail(
-        strict=True, reason=_OPEN + "the wood keeps 56 % and 9 % (report 70 % and 26 %)")),
+def _missed(why: str) -> pytest.MarkDecorator:
+    """A criterion of issue 11 the record does not meet yet: a strict
+    expected failure, on the assertion only (a broken record still fails)."""
+    return pytest.mark.xfail(strict=True, raises=AssertionError, reason=_OPEN + why)
+
+
+@pytest.mark.parametrize(("label", "key"), [
+    pytest.param("coil_shared_memory", "band_2.5_7.5", marks=_missed(
+        "the coil on the bus keeps 67 % in 2.5-7.5 N (report 49.4 %)")),
+    ("coil_shared_memory", "band_4.5_5.5"),
+    ("wood_shared_memory", "band_2.5_7.5"),
+    pytest.param("wood_shared_memory", "band_4.5_5.5", marks=_missed(
+        "the wood keeps 15.7 % in 4.5-5.5 N (report 26 %)")),
 ])
-def test_the_laws_band_shares_land_within_ten_points_of_the_reports(label):
+def test_the_laws_band_shares_land_within_ten_points_of_the_reports(label, key):
     law = _law(label)
-    targets = _validation()["cases"][label]["targets"]
-    for key in ("band_2.5_7.5", "band_4.5_5.5"):
-        assert abs(law["median"][key] - targets[key]) <= 10.0, (label, key, law["median"][key])
-
-
-_NO_EXCESS = pytest.mark.xfail(strict=True, reason=_OPEN + "the fitted emulator's mean contact "
-                               "force stays within 15 % of the set-point; the report's is "
-                               "33-72 % above it")
+    target = _validation()["cases"][label]["targets"][key]
+    assert abs(law["median"][key] - target) <= 10.0, (label, key, law["median"][key])
 
 
 @pytest.mark.parametrize("label", [
-    pytest.param("coil_serial_link", marks=_NO_EXCESS),
-    pytest.param("coil_shared_memory", marks=_NO_EXCESS),
+    pytest.param("coil_serial_link", marks=_missed(
+        "the coil on the serial link: 6.19 N (report 7.74 N)")),
+    "coil_shared_memory",
     "wood_shared_memory",
-    pytest.param("spanner_serial_link", marks=_NO_EXCESS),
+    "spanner_serial_link",
 ])
 def test_the_laws_mean_contact_force_lands_within_15_percent_of_the_reports(label):
     law = _law(label)
     target = _validation()["cases"][label]["targets"]["mean_contact"]
-    assert abs(law["median"]["mean_contact"] - target) <= 0.15 * target
+    assert abs(law["median"]["mean_contact"] - target) <= 0.15 * target, law["median"]
 
 
 def test_the_serial_links_excess_over_the_setpoint_is_above_the_buss():
-    """§2.5.1.1: 72 % on the serial link against 33 % on the bus. The fitted
-    emulator's are far smaller, but every serial seed's is above every bus
-    seed's: the serial link's deeper stack (5 s against 3 s)."""
-    serial = _law("coil_serial_link")
-    bus = _law("coil_shared_memory")
-    assert serial["median"]["excess"] > bus["median"]["excess"]
-    assert serial["range"]["excess"][0] > bus["range"]["excess"][1]
+    """§2.5.1.1: 72 % on the serial link against 33 % on the bus. On the
+    fitted presets every serial seed's excess is above every bus seed's,
+    with the report's law and with the QP controller retuned for the stack:
+    the serial link's deeper stack (8 s against 3 s) makes it."""
+    for name in ("report_law", "hybrid_force_deep_stack"):
+        serial = _validation()["cases"]["coil_serial_link"]["controllers"][name]
+        bus = _validation()["cases"]["coil_shared_memory"]["controllers"][name]
+        assert serial["median"]["excess"] > bus["median"]["excess"] + 10.0, name
+        assert serial["range"]["excess"][0] > bus["range"]["excess"][1], name
 
 
 def test_the_qp_controller_is_measured_on_the_same_fitted_hardware():
-    """Item 5's comparison is in the record, and what it shows stays true:
-    on a 3-5 s order stack the project's QP controller, built for a prompt
-    link, keeps far less of the contour in band than the report's law."""
+    """Item 5's comparison is in the record, and what it shows stays true.
+    On a 3-8 s order stack the QP controller as shipped (holds at 2 s⁻¹,
+    unstable behind the stack) keeps far less of the contour in band than
+    the report's law; retuned for the stack (holds at 0.1 s⁻¹) it keeps
+    most of it back, still below the law, and presses at its set-point on
+    the bus (it uses each object's μ̂, the law its fitted first-pass one)."""
     study = _validation()
     for label in ("coil_shared_memory", "wood_shared_memory"):
-        law = study["cases"][label]["controllers"]["report_law"]["median"]
-        qp = study["cases"][label]["controllers"]["hybrid_force"]["median"]
+        by = study["cases"][label]["controllers"]
+        law, qp, deep = (by[n]["median"] for n in ("report_law", "hybrid_force",
+                                                   "hybrid_force_deep_stack"))
         assert qp["band_2.5_7.5"] < law["band_2.5_7.5"] - 20.0, label
+        assert qp["band_2.5_7.5"] + 30.0 < deep["band_2.5_7.5"] < law["band_2.5_7.5"], label
+        assert abs(deep["excess"]) < 6.0 < law["excess"], label
+
+
+def _whole_wood() -> dict:
+    return json.loads((RECORD / "whole_contour_wood" / "stats.json").read_text())
+
+
+def test_the_whole_contour_record_is_the_laws_on_the_fitted_bus_over_ten_seeds():
+    """The README's opening command of the fitted presets, recorded: the
+    wood's whole contour on ``hardware_1989`` with the report's law. Its
+    mean contact force lands within 15 % of the report's 5.8 N."""
+    batch = _whole_wood()
+    assert batch["preset"] == "hardware_1989" and batch["controller"] == "report_law"
+    assert batch["seeds"] == list(range(10)) and len(batch["episodes"]) == 10
+    per_seed = [e["stats"]["mean_contact_force_N"] for e in batch["episodes"]]
+    median = batch["median_and_spread"]["mean_contact_force_N"]["median"]
+    assert median == pytest.approx(float(np.median(per_seed)))
+    assert abs(median - 5.8) <= 0.15 * 5.8
+
+
+@_missed("over whole contours the wood keeps 19.5 % in 2.5-7.5 N (report 70 %): the fit's "
+         "50 mm episodes hold one corner at most")
+def test_the_whole_contours_band_lands_within_ten_points_of_the_reports():
+    bands = _whole_wood()["median_and_spread"]["bands"]
+    (wide,) = [b["percent"]["median"] for b in bands if (b["low_N"], b["high_N"]) == (2.5, 7.5)]
+    assert 0.0 <= wide <= 100.0  # the record holds the band: only the value misses
+    assert abs(wide - 70.0) <= 10.0, wide

@@ -3,6 +3,7 @@ report's cases, the knobs as task settings, the misfit, the studies."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import pytest
@@ -62,12 +63,18 @@ def test_a_setting_becomes_the_cases_task():
 
 
 def test_a_knob_without_a_base_leaves_each_task_its_own_value():
-    """μ̂ has no base: the base setting keeps each object's own (the coil's
-    0.15, the wood's 0.3); a setting that gives it sets it for every case."""
+    """μ̂ has no base: the base setting keeps the controller's own (the
+    law's first-pass 0.6 of controllers/report_law.toml; the QP's, each
+    object's: the coil's 0.15, the wood's 0.3); a setting that gives it sets
+    it for every case."""
     assert "friction_estimate" not in fit.base_setting()
     by = {c.label: c for c in fit.CASES}
-    own = {label: fit.case_task(by[label], fit.base_setting()).controller_table[
-        "friction_estimate"] for label in ("coil_shared_memory", "wood_shared_memory")}
+    labels = ("coil_shared_memory", "wood_shared_memory")
+    law = {label: fit.case_task(by[label], fit.base_setting()).controller_table[
+        "friction_estimate"] for label in labels}
+    assert law == {"coil_shared_memory": 0.6, "wood_shared_memory": 0.6}
+    own = {label: fit.case_task(by[label], fit.base_setting(), controller="hybrid_force")
+           .controller_table["friction_estimate"] for label in labels}
     assert own == {"coil_shared_memory": 0.15, "wood_shared_memory": 0.3}
     given = {**fit.base_setting(), "friction_estimate": 0.45}
     for case in fit.CASES:
@@ -98,13 +105,40 @@ def test_the_sensitivity_table_shows_each_knobs_change_from_the_base():
     case = fit.CASES[2]
     base = {c.label: {k: 1.0 for k in fit.STATISTICS} for c in fit.CASES}
     moved = {c.label: {k: 1.5 for k in fit.STATISTICS} for c in fit.CASES}
-    study = {"rows": {"base": {"results": base},
-                      "r_tool": {"value": 2e-3, "results": moved}}}
+    study = {"rows": {"base": {"results": base, "misfit": 3.0},
+                      "r_tool": {"value": 2e-3, "from": 3e-4, "results": moved,
+                                 "misfit": 2.5}}}
     table = fit.sensitivity_table(study)
     lines = table.splitlines()
-    assert lines[0].startswith("| knob → high | coil_serial_link mean_all")
+    assert lines[0].startswith("| knob: base → trial | misfit | coil_serial_link mean_all")
+    assert lines[2].startswith("| base (ours / report) | 3.00 | ")
     assert f"1.00 / {case.targets['mean_all']:g}" in lines[2]
-    assert lines[3].startswith("| r_tool → 0.002 | +0.50 |")
+    assert lines[3].startswith("| r_tool: 0.0003 → 0.002 | 2.50 | +0.50 |")
+
+
+def test_the_sensitivity_study_moves_each_given_knob_one_grid_step(monkeypatch):
+    monkeypatch.setattr(fit, "evaluate", lambda setting, **kw: {
+        c.label: {k: float(setting["queue_bus"]) for k in fit.STATISTICS} for c in fit.CASES})
+    base = {**fit.base_setting(), "queue_bus": 200, "r_tool": 3e-4, "friction_estimate": 0.6}
+    study = fit.sensitivity(base, seeds=1)
+    rows = study["rows"]
+    assert rows["queue_bus"]["value"] == 150 and rows["queue_bus"]["from"] == 200  # top: down
+    assert rows["r_tool"]["value"] == 5e-4 and rows["friction_estimate"]["value"] == 0.8
+    assert set(rows) == {"base"} | {k.name for k in fit.KNOBS}
+    assert rows["queue_bus"]["results"]["wood_shared_memory"]["mean_all"] == 150.0
+    assert rows["r_tool"]["results"] == rows["base"]["results"]
+    ran = []
+    monkeypatch.setattr(fit, "evaluate", lambda setting, **kw: ran.append(setting) or {
+        c.label: {k: 0.0 for k in fit.STATISTICS} for c in fit.CASES})
+    known = [{"setting": base, "results": rows["base"]["results"]}]
+    again = fit.sensitivity(base, seeds=1, known=known)["rows"]
+    assert again["base"]["reused"] and again["base"]["results"] == rows["base"]["results"]
+    assert not again["r_tool"]["reused"] and len(ran) == len(rows) - 1
+    high = fit.sensitivity({k: v for k, v in base.items() if k != "friction_estimate"},
+                           moves="high")["rows"]
+    assert "friction_estimate" not in high and high["r_tool"]["value"] == 2e-3
+    with pytest.raises(ConfigurationError, match="moves"):
+        fit.sensitivity(base, moves="both")
 
 
 def test_a_tasks_controller_and_emulator_keys_can_be_replaced_and_are_checked():
@@ -118,3 +152,71 @@ def test_a_tasks_controller_and_emulator_keys_can_be_replaced_and_are_checked():
         task.replace_emulator(force_noise=-1.0)
     with pytest.raises(ConfigurationError, match=r"emulator\.nope"):
         task.replace_emulator(nope=1.0)
+
+
+def test_the_fit_moves_only_the_named_knobs_down_the_misfit_within_its_budget(monkeypatch):
+    """A coordinate search on a known bowl: the misfit is the distance of
+    friction_estimate to 0.3 and of queue_serial to 75 in grid steps."""
+    fe = next(k for k in fit.KNOBS if k.name == "friction_estimate").grid
+    qs = next(k for k in fit.KNOBS if k.name == "queue_serial").grid
+    monkeypatch.setattr(fit, "evaluate", lambda setting, **kw: dict(setting))
+    monkeypatch.setattr(fit, "misfit", lambda s: float(
+        abs(fe.index(s["friction_estimate"]) - fe.index(0.3))
+        + abs(qs.index(s["queue_serial"]) - qs.index(75)) + s["queue_bus"] / 1000))
+    start = {**fit.base_setting(), "friction_estimate": 0.6, "queue_serial": 50}
+    saved = []
+    study = fit.fit(start, knobs=["friction_estimate", "queue_serial"], budget=20,
+                    record=saved.append)
+    assert study["setting"] == {**start, "friction_estimate": 0.3, "queue_serial": 75}
+    assert study["misfit"] == pytest.approx(start["queue_bus"] / 1000)
+    moved = {k for h in study["history"] for k, v in h["setting"].items() if v != start[k]}
+    assert moved == {"friction_estimate", "queue_serial"}  # queue_bus would lower it: untouched
+    assert len(saved) == study["evaluations"] == len(study["history"]) <= 20
+    short = fit.fit(start, knobs=["friction_estimate"], budget=2)
+    assert short["evaluations"] == 2 and short["setting"]["friction_estimate"] == 0.45
+    with pytest.raises(ConfigurationError, match="nope"):
+        fit.fit(start, knobs=["nope"])
+
+
+def test_a_resumed_fit_runs_only_the_settings_its_record_lacks(monkeypatch):
+    fe = next(k for k in fit.KNOBS if k.name == "friction_estimate").grid
+    ran = []
+
+    def evaluate(setting, **kw):
+        ran.append(setting["friction_estimate"])
+        return dict(setting)
+
+    monkeypatch.setattr(fit, "evaluate", evaluate)
+    monkeypatch.setattr(fit, "misfit", lambda s: float(fe.index(s["friction_estimate"])))
+    start = {**fit.base_setting(), "friction_estimate": 0.6}
+    first = fit.fit(start, knobs=["friction_estimate"], budget=2, seeds=1, distance=0.05)
+    assert ran == [0.6, 0.45] and first["setting"]["friction_estimate"] == 0.45  # budget
+    ran.clear()
+    more = fit.fit(knobs=["friction_estimate"], budget=6, seeds=1, distance=0.05, resume=first)
+    assert ran == [0.3, 0.15]  # from the record's best; 0.45 and 0.6 not run again
+    assert more["setting"]["friction_estimate"] == 0.15
+    assert [h["setting"]["friction_estimate"] for h in more["history"][:2]] == [0.6, 0.45]
+    assert more["evaluations"] == len(more["history"]) <= 6
+    with pytest.raises(ConfigurationError, match="resume"):
+        fit.fit(resume=first, seeds=2, distance=0.05)
+
+
+def test_the_command_line_takes_a_records_setting_and_fails_in_one_line(tmp_path, monkeypatch,
+                                                                       capsys):
+    seen = []
+    monkeypatch.setattr(fit, "evaluate", lambda setting, **kw: seen.append(setting) or {
+        c.label: dict(c.targets) for c in fit.CASES})
+    record = tmp_path / "fit.json"
+    record.write_text(json.dumps({"setting": {**fit.base_setting(), "queue_bus": 150}}))
+    assert fit.main(["evaluate", "--setting", f"@{record}", "--out", str(tmp_path / "a")]) == 0
+    assert seen[-1]["queue_bus"] == 150
+    assert json.loads((tmp_path / "a" / "evaluate.json").read_text())["misfit"] == 0.0
+    capsys.readouterr()
+    assert fit.main(["evaluate", "--setting", f"@{tmp_path / 'none.json'}",
+                     "--out", str(tmp_path / "b")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and json.loads(err[0])["error"] == "MissingFileError"
+    (tmp_path / "bad.json").write_text("[1, 2]")
+    assert fit.main(["fit", "--resume", str(tmp_path / "bad.json"),
+                     "--out", str(tmp_path / "c")]) == 2
+    assert "setting" in capsys.readouterr().err

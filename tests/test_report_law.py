@@ -165,9 +165,12 @@ def test_a_task_takes_another_controller_and_keeps_its_own_keys():
     law = task.with_controller("report_law")
     assert law.controller_table["type"] == "report_law"
     assert law.controller_table["orientation_gain"] == 0.0
-    for key in ("force_setpoint", "speed", "search_velocity", "rotation_sense",
-                "friction_estimate"):
+    for key in ("force_setpoint", "speed", "search_velocity", "rotation_sense"):
         assert law.controller_table[key] == task.controller_table[key], key
+    # the law's own first-pass μ̂ (fitted, controllers/report_law.toml) replaces the task's
+    assert task.controller_table["friction_estimate"] == 0.15
+    assert law.controller_table["friction_estimate"] == 0.6
+    assert law.make_controller(0.016, 0.004).params.friction_estimate == 0.6
     assert law.controller_file is not None and law.controller_file.endswith("report_law.toml")
     assert law.replace(seed=4).controller_file == law.controller_file
     controller = law.make_controller(0.016, 0.004)

@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import time
 
 import numpy as np
 import pytest
@@ -597,11 +596,3 @@ def test_results_are_read_only(geometry: gp.Geometry) -> None:
     for a in (t.twist, t.axis, t.point, c.axis, c.reciprocal, c.singular_values):
         with pytest.raises(ValueError):
             a[0] = 1.0
-
-
-def test_classification_is_fast(geometry: gp.Geometry) -> None:
-    pose = gp.report_pose(0.0, 0.0, 50.99, 90.0, 0.0, 0.0)
-    t0 = time.perf_counter()
-    for _ in range(20):
-        sg.classify(geometry, pose)
-    assert time.perf_counter() - t0 < 2.0

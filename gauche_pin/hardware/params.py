@@ -345,7 +345,7 @@ _FAULTY: dict[str, Any] = dict(
 
 HARDWARE_1989: dict[str, Any] = {
     "queue_bus": 150,
-    "queue_serial": 62,
+    "queue_serial": 100,
     "force_noise_moving": 1.0,
 }
 """The emulator's values fitted to the 1989 hardware (knob names of
@@ -353,9 +353,10 @@ HARDWARE_1989: dict[str, Any] = {
 stacks behind the bus-to-bus link and behind the serial link (one served per
 ``queue_service_period``, so a backlog of ``queue_bus`` × 20 ms and
 ``queue_serial`` × 80 ms), and the gauges' extra noise while the jacks run
-[counts]. The fit recorded in ``docs/hardware_1989/fit.json`` moved the
-stacks (100 → 150 and 50 → 62 orders: 3 s and 5 s of backlog); the noise is
-its starting value. Both depths are **inferred**: §2.3 says only that the
+[counts]. The fit recorded in ``docs/hardware_1989/`` moved the stacks
+(100 → 150 and 50 → 62 orders in its first stage, ``fit_stage1.json``; 62
+→ 100 with the law's fitted μ̂ in the second, ``fit.json``: 3 s and 8 s of
+backlog); the noise is its starting value. Both depths are **inferred**: §2.3 says only that the
 velocity orders pile up and are "en général pas exécutée[s] immédiatement".
 The scene's fitted values are
 :data:`gauche_pin.simulation.tooling.HARDWARE_1989_FIT`."""

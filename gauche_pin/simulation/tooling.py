@@ -94,10 +94,12 @@ HARDWARE_1989_FIT: dict[str, float] = {
 """The fitted scene knobs (names of
 :data:`gauche_pin.studies.hardware_1989.KNOBS`): tip radius [m], holder
 stiffness [N/m], roughness [m], μ_s/μ, friction variation, chips [1/m],
-the coil's magnet pull [N]. The fit recorded in ``docs/hardware_1989/fit.json``
-moved the tip (0.5 → 0.3 mm) and the holder (20 → 30 N/mm); the surface's
-values are its starting ones (its budget ended before their turn), each
-within the plausible range its knob states."""
+the coil's magnet pull [N]. The fit's first stage
+(``docs/hardware_1989/fit_stage1.json``) moved the tip (0.5 → 0.3 mm) and
+the holder (20 → 30 N/mm); the surface's values are its starting ones (its
+budget ended before their turn; the sensitivity study,
+``docs/hardware_1989/sensitivity.md``, measures what each would change),
+each within the plausible range its knob states."""
 
 
 def tooling(preset: str, object_: str) -> Tooling:

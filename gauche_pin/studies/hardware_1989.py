@@ -18,19 +18,25 @@ setting of them, and measures how far the statistics land from the report's:
 * :func:`misfit` -- the distance to the report: squared relative errors of
   the forces, squared errors of the bands in units of 10 points;
 * :func:`sensitivity` -- the one-at-a-time response of every statistic to
-  every knob (each moved to its ``high`` value from the base);
+  every knob (each moved one grid step from a setting, or to its ``high``
+  value);
 * :func:`fit` -- a coordinate search over the knobs (each tried at its grid
   neighbours in turn, the better kept, until none improves or the budget is
-  spent), on shortened episodes, saved after every evaluation;
+  spent), on shortened episodes, saved after every evaluation, resumable
+  from its record;
 * :func:`validate` -- the fitted presets (``hardware_1989``,
-  ``hardware_1989_serial``) with the report's law and the QP controller,
-  the same seeds for both, each batch's ``stats.json`` and a table of the
-  medians and ranges beside the report's values.
+  ``hardware_1989_serial``) with the report's law and the QP controller
+  (as shipped, and with its holds retuned for the stack), the same seeds
+  for each, each batch's ``stats.json`` and a table of the medians and
+  ranges beside the report's values.
 
 The command line writes each study's JSON and a Markdown table::
 
-    python -m gauche_pin.studies.hardware_1989 sensitivity --seeds 2 --distance 0.08 --out DIR
+    python -m gauche_pin.studies.hardware_1989 sensitivity --seeds 1 --distance 0.05 \
+        --resume docs/hardware_1989/fit.json --out DIR   # around the fit's best setting
     python -m gauche_pin.studies.hardware_1989 fit --seeds 1 --distance 0.05 --budget 8 --out DIR
+    python -m gauche_pin.studies.hardware_1989 fit --resume DIR/fit.json --knobs queue_serial \
+        --seeds 1 --distance 0.05 --budget 10 --out DIR2
     python -m gauche_pin.studies.hardware_1989 validate --seeds 10 --distance 0.05 --out DIR
 
 **Shortened episodes.** A whole contour is 200-500 s of robot time on the
@@ -40,9 +46,10 @@ studies follow ``distance`` of contour from the first contact instead (a
 fraction of the outline, with its corners), which changes the statistics'
 mix of corners and faces a little. ``--distance 0`` follows whole contours.
 
-The fit's record is ``docs/hardware_1989/`` (``fit.json``, ``fit.md``, and
-the validation's ``validation.md``): measurements on a 2-core VM, whose
-episodes are deterministic per seed there.
+The fit's record is ``docs/hardware_1989/`` (``fit.json`` and ``fit.md``,
+the first stage's ``fit_stage1.*``, ``sensitivity.*`` and the validation's
+``validation.*``): measurements on a 2-core VM, whose episodes are
+deterministic per seed there.
 """
 
 from __future__ import annotations
@@ -59,7 +66,7 @@ from pathlib import Path
 from typing import Any
 
 from .._outputs import output_folder
-from ..errors import ConfigurationError, GauchePinError
+from ..errors import ConfigurationError, GauchePinError, MissingFileError
 from ..simulation.tooling import FITTED_PRESETS, HARDWARE_1989_MAGNET_EDGES
 from ..tasks import load_task
 from ..tasks.base import Task
@@ -171,11 +178,11 @@ KNOBS: tuple[Knob, ...] = (
          why="the orders the bus-to-bus link's controller stacks (§2.3: 'empilage des ordres "
              "de vitesse ... n'est en général pas exécutée immédiatement'), served one per "
              "20 ms: a backlog of 0.08-4 s; the report prints no depth (inferred)"),
-    Knob("queue_serial", "emulator", "queue_capacity", (4, 12, 25, 37, 50, 62, 75), 4, 50,
+    Knob("queue_serial", "emulator", "queue_capacity", (4, 12, 25, 37, 50, 62, 75, 100), 4, 50,
          links=("serial_link",),
          why="the same stacking behind the serial link, served one per 80 ms: a backlog of "
-             "0.3-6 s; longer than the bus's, as the report finds the serial link worse "
-             "(inferred)"),
+             "0.3-8 s (a controller's limits take at most 10 s of latency); longer than the "
+             "bus's, as the report finds the serial link worse (inferred)"),
     Knob("r_tool", "task", "r_tool", (2e-4, 3e-4, 5e-4, 7e-4, 1e-3, 1.5e-3, 2e-3), 5e-4, 2e-3,
          why="the tip of a grinder's wheel or burr, 0.2-2 mm: below the platform's 1.6 mm "
              "deflection under the preload, contact is lost at convex corners (§2.5.1.1)"),
@@ -203,8 +210,8 @@ KNOBS: tuple[Knob, ...] = (
          why="the report's law corrects the force by 'un modèle de frottement sec à "
              "coefficient constant, du moins au premier passage' (§2.5): one μ̂ for a run, "
              "which it does not print; 0.15-0.8 spans the dry contacts of plastic, wood and "
-             "steel. Above the true μ it tilts the tangent into the object, a bias the "
-             "stack's delay amplifies into a contact force above the set-point (inferred)"),
+             "steel. Above the true μ the correction removes more than the friction and "
+             "the law presses above its set-point, more so behind a deep stack (inferred)"),
     Knob("force_noise_moving", "emulator", "force_noise_moving", (0.0, 1.0, 2.0, 3.0), 1.0,
          3.0, why="the switching drives' noise on the gauges while the jacks run (§2.3), "
                   "within §2.4.1's error table (at most 4 counts of total noise)"),
@@ -344,40 +351,91 @@ def misfit(results: dict[str, dict[str, float | None]], cases: Sequence[Case] = 
     return total
 
 
+def _moved(knob: Knob, setting: dict[str, float], moves: str) -> float | None:
+    """The value ``knob`` takes in a one-at-a-time trial around ``setting``:
+    its ``high`` value (``moves="high"``), or one grid step up from its value
+    there, down at the grid's top (``"step"``); None if the setting does not
+    give it or the move changes nothing."""
+    here = setting.get(knob.name)
+    if here is None:
+        return None
+    if moves == "high":
+        return None if knob.high == here else knob.high
+    if here not in knob.grid:
+        return None
+    i = knob.grid.index(here)
+    return knob.grid[i + 1] if i + 1 < len(knob.grid) else knob.grid[i - 1]
+
+
 def sensitivity(base: dict[str, float] | None = None, *, seeds: int = 2,
-                distance: float | None = 0.08, jobs: int | None = None,
+                distance: float | None = 0.08, jobs: int | None = None, moves: str = "step",
+                known: Sequence[dict[str, Any]] = (),
                 progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """One at a time: every statistic at the base setting and with each knob
-    moved to its ``high`` value, and the misfit of each."""
+    the base gives moved (``moves``: ``"step"``, one grid step up, down at
+    the grid's top; ``"high"``, to its ``high`` value), and the misfit of
+    each. Every trial runs the same seeds. ``known`` holds evaluations
+    already made with these seeds and distance (a fit record's
+    ``history``): a trial with one of their settings takes its results
+    instead of running again (marked ``reused``)."""
+    if moves not in ("step", "high"):
+        raise ConfigurationError(f"moves must be 'step' or 'high', got {moves!r}", key="moves")
     setting = base_setting() if base is None else dict(base)
+    trials: list[tuple[str, float | None]] = [("base", None)]
+    trials += [(k.name, v) for k in KNOBS if (v := _moved(k, setting, moves)) is not None]
     rows: dict[str, Any] = {}
-    for name, value in [("base", None), *[(k.name, k.high) for k in KNOBS]]:
+    for name, value in trials:
         trial = dict(setting)
         if value is not None:
             trial[name] = value
         t0 = time.perf_counter()
-        results = evaluate(trial, seeds=seeds, distance=distance, jobs=jobs)
-        rows[name] = {"value": value, "results": results, "misfit": misfit(results),
-                      "wall_time_s": time.perf_counter() - t0}
+        done = next((h for h in known if h["setting"] == trial), None)
+        results = (evaluate(trial, seeds=seeds, distance=distance, jobs=jobs) if done is None
+                   else done["results"])
+        rows[name] = {"value": value, "from": setting.get(name) if value is not None else None,
+                      "results": results, "misfit": misfit(results),
+                      "wall_time_s": time.perf_counter() - t0, "reused": done is not None}
         if progress is not None:
             progress(f"{name} = {value}: misfit {rows[name]['misfit']:.3f} "
                      f"({rows[name]['wall_time_s']:.0f} s)")
-    return {"base": setting, "seeds": seeds, "distance": distance, "rows": rows}
+    return {"base": setting, "seeds": seeds, "distance": distance, "moves": moves,
+            "rows": rows, "wall_time_s": sum(r["wall_time_s"] for r in rows.values())}
 
 
 def fit(start: dict[str, float] | None = None, *, seeds: int = 2,
         distance: float | None = 0.08, budget: int = 40, jobs: int | None = None,
+        knobs: Sequence[str] | None = None, resume: dict[str, Any] | None = None,
         progress: Callable[[str], None] | None = None,
         record: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
     """Coordinate search over the knobs' grids from ``start`` (default the
     base setting): each knob in turn is tried one grid step down and up, the
     best setting kept; a sweep that improves nothing ends the search, as does
-    spending ``budget`` evaluations. Returns the best setting, its misfit
+    spending ``budget`` evaluations. ``knobs`` names the knobs the search
+    moves, in that order (default every knob of :data:`KNOBS`, in its
+    order); the others stay at ``start``. ``resume`` is an earlier fit's
+    study (its ``history``, of the same seeds and distance): its evaluations
+    count as made (a setting it holds is not run again) and against the
+    budget, so a fit continues where it ended. Returns the best setting, its misfit
     and results, and every evaluation made (the fit's cost); ``record`` is
     given that study as it stands after every evaluation (to save it as the
     fit goes: an interrupted fit keeps what it measured)."""
-    setting = base_setting() if start is None else dict(start)
+    if start is not None:
+        setting = dict(start)
+    else:
+        setting = base_setting() if resume is None else dict(resume["setting"])
+    by_name = {k.name: k for k in KNOBS}
+    unknown = [n for n in knobs or () if n not in by_name]
+    if unknown:
+        raise ConfigurationError(f"unknown knob(s) {unknown} to fit; the knobs are "
+                                 f"{sorted(by_name)}")
+    moved = list(KNOBS) if knobs is None else [by_name[n] for n in knobs]
     history: list[dict[str, Any]] = []
+    if resume is not None:
+        if (resume.get("seeds"), resume.get("distance")) != (seeds, distance):
+            raise ConfigurationError(
+                f"the fit to resume ran {resume.get('seeds')} seed(s) over "
+                f"{resume.get('distance')} m, not {seeds} over {distance} m", key="resume")
+        history = [dict(h) for h in resume["history"]]
     best = math.inf
 
     def study() -> dict[str, Any]:
@@ -388,6 +446,9 @@ def fit(start: dict[str, float] | None = None, *, seeds: int = 2,
                 "wall_time_s": sum(h["wall_time_s"] for h in history)}
 
     def run(trial: dict[str, float]) -> float:
+        done = next((h for h in history if h["setting"] == trial), None)
+        if done is not None:
+            return float(done["misfit"])
         t0 = time.perf_counter()
         results = evaluate(trial, seeds=seeds, distance=distance, jobs=jobs)
         m = misfit(results)
@@ -404,7 +465,7 @@ def fit(start: dict[str, float] | None = None, *, seeds: int = 2,
     improved = True
     while improved and len(history) < budget:
         improved = False
-        for knob in KNOBS:
+        for knob in moved:
             here = setting.get(knob.name)
             i = knob.grid.index(here) if here in knob.grid else None
             if i is None:
@@ -438,8 +499,10 @@ def fitted_task(case: Case, controller: str = "report_law", *,
     return task.replace_controller(force_setpoint=case.setpoint, speed=case.speed)
 
 
-VALIDATION_CONTROLLERS = ("report_law", "hybrid_force")
-"""The controllers the validation runs: the report's law and the QP."""
+VALIDATION_CONTROLLERS = ("report_law", "hybrid_force", "hybrid_force_deep_stack")
+"""The controllers the validation runs: the report's law, the QP controller
+as shipped (tuned for a prompt link) and the QP controller with its holds
+retuned for the stack (``controllers/hybrid_force_deep_stack.toml``)."""
 
 
 def validate(out: str | Path, *, seeds: int = 10, distance: float | None = None,
@@ -506,13 +569,15 @@ def validation_table(study: dict[str, Any]) -> str:
 
 
 def sensitivity_table(study: dict[str, Any]) -> str:
-    """The one-at-a-time table in Markdown: each statistic's change from the
-    base when each knob is moved to its high value."""
+    """The one-at-a-time table in Markdown: the misfit and each statistic's
+    change from the base when each knob is moved (from its base value to
+    the trial's)."""
     rows = study["rows"]
     base = rows["base"]["results"]
-    head = ["knob → high"] + [f"{c.label} {k}" for c in CASES for k in c.targets]
+    head = ["knob: base → trial", "misfit"] + [f"{c.label} {k}" for c in CASES
+                                                for k in c.targets]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    lines.append("| base (ours / report) | " + " | ".join(
+    lines.append(f"| base (ours / report) | {_fmt(rows['base'].get('misfit'))} | " + " | ".join(
         f"{_fmt(base[c.label].get(k))} / {c.targets[k]:g}" for c in CASES for k in c.targets)
         + " |")
     for name, row in rows.items():
@@ -523,7 +588,9 @@ def sensitivity_table(study: dict[str, Any]) -> str:
             for k in c.targets:
                 a, b = base[c.label].get(k), row["results"][c.label].get(k)
                 cells.append("n/a" if a is None or b is None else f"{b - a:+.2f}")
-        lines.append(f"| {name} → {row['value']:g} | " + " | ".join(cells) + " |")
+        was = "" if row.get("from") is None else f"{row['from']:g} → "
+        lines.append(f"| {name}: {was}{row['value']:g} | {_fmt(row.get('misfit'))} | "
+                     + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -556,6 +623,18 @@ def _fmt(x: float | None) -> str:
     return "n/a" if x is None else f"{x:.2f}"
 
 
+def _record(path: str) -> dict[str, Any]:
+    """A study's JSON record (a ``fit.json``), checked to hold a setting."""
+    file = Path(path)
+    if not file.is_file():
+        raise MissingFileError(str(file), "study record")
+    record = json.loads(file.read_text(encoding="utf-8"))
+    if not isinstance(record, dict) or not isinstance(record.get("setting"), dict):
+        raise ConfigurationError("not a study record with a 'setting' object", source=str(file),
+                                 key="setting")
+    return record
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m gauche_pin.studies.hardware_1989",
                                      description=__doc__.splitlines()[0])
@@ -565,24 +644,47 @@ def main(argv: list[str] | None = None) -> int:
                         help="contour followed per episode [m]; 0: once round")
     parser.add_argument("--budget", type=int, default=40, help="fit: most evaluations")
     parser.add_argument("--jobs", type=int)
-    parser.add_argument("--setting", help="a JSON object of knob values (default the base)")
+    parser.add_argument("--setting", help="a JSON object of knob values, or @FILE: the best "
+                                          "setting of a study's JSON record (default the base)")
+    parser.add_argument("--moves", choices=("step", "high"), default="step",
+                        help="sensitivity: one grid step, or each knob's high value")
+    parser.add_argument("--controllers", help="validate: the controllers, comma-separated "
+                                              "(default report_law, hybrid_force, "
+                                              "hybrid_force_deep_stack)")
+    parser.add_argument("--resume", help="fit: an earlier fit's fit.json to continue; "
+                                         "sensitivity: a fit.json whose evaluations to reuse")
+    parser.add_argument("--knobs", help="fit: the knobs to move, comma-separated, in order "
+                                        "(default all)")
     parser.add_argument("--out", required=True, help="a new or empty folder")
     args = parser.parse_args(argv)
     try:
         if args.study == "validate":
             validate(args.out, seeds=args.seeds, jobs=args.jobs,
-                     distance=None if args.distance == 0 else args.distance)
+                     distance=None if args.distance == 0 else args.distance,
+                     controllers=(VALIDATION_CONTROLLERS if args.controllers is None
+                                  else args.controllers.split(",")))
             print(f"wrote {args.out}/validation.md", file=sys.stderr)
             return 0
         out = output_folder(args.out)
-        setting = base_setting() if args.setting is None else json.loads(args.setting)
+        resume = None if args.resume is None else _record(args.resume)
+        if args.setting is not None and args.setting.startswith("@"):
+            setting = _record(args.setting[1:])["setting"]
+        elif args.setting is not None:
+            setting = json.loads(args.setting)
+        else:
+            setting = base_setting() if resume is None else resume["setting"]
         distance = None if args.distance == 0 else args.distance
         def say(text: str) -> None:
             print(text, file=sys.stderr, flush=True)
 
         if args.study == "sensitivity":
+            if resume is not None and (resume.get("seeds"), resume.get("distance")) != (
+                    args.seeds, distance):
+                raise ConfigurationError("the record's evaluations ran other seeds or another "
+                                         "distance", key="resume")
             study = sensitivity(setting, seeds=args.seeds, distance=distance, jobs=args.jobs,
-                                progress=say)
+                                moves=args.moves, progress=say,
+                                known=() if resume is None else resume.get("history", ()))
             (out / "sensitivity.md").write_text(sensitivity_table(study), encoding="utf-8")
         elif args.study == "fit":
             def save(state: dict[str, Any]) -> None:
@@ -590,7 +692,8 @@ def main(argv: list[str] | None = None) -> int:
                                               encoding="utf-8")
 
             study = fit(setting, seeds=args.seeds, distance=distance, budget=args.budget,
-                        jobs=args.jobs, progress=say, record=save)
+                        jobs=args.jobs, progress=say, record=save, resume=resume,
+                        knobs=None if args.knobs is None else args.knobs.split(","))
             (out / "fit.md").write_text(fit_table(study), encoding="utf-8")
         else:
             results = evaluate(setting, seeds=args.seeds, distance=distance, jobs=args.jobs)

@@ -695,7 +695,10 @@ def test_run_view_keeps_serving_after_the_run_until_ctrl_c(tmp_path: Path) -> No
         [sys.executable, "-m", "gauche_pin.cli", "run", "contour_wood", "--max-time", "3",
          "--preset", "ideal", "--quiet", "--view", "--no-browser", "--keep-open", "--port",
          str(port)], cwd=tmp_path, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE, text=True, env={**os.environ, "BROWSER": str(browser)})
+        stderr=subprocess.PIPE, text=True, env={**os.environ, "BROWSER": str(browser)},
+        # Ctrl-C as a terminal delivers it: a suite launched as a background
+        # job (`cmd &` in a script) ignores SIGINT, and a child inherits that.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         assert proc.stderr is not None
         lines: list[str] = []

@@ -34,18 +34,24 @@ import gauche_pin as gp
 from gauche_pin.hardware import Emulator
 from gauche_pin.simulation.objects import PlanarObjectContact, wooden_block
 from gauche_pin.simulation.surface import Surface, SurfaceParams
-from gauche_pin.simulation.tooling import tooling
+from gauche_pin.simulation.tooling import IDEALISED, Tooling, tooling
 
 
-def block_contact(emulator: Emulator, penetration: float = 1.7e-3) -> PlanarObjectContact:
+def block_contact(emulator: Emulator, penetration: float = 1.7e-3,
+                  tool: Tooling = IDEALISED, surface: SurfaceParams | None = None
+                  ) -> PlanarObjectContact:
     """The tool placed ``penetration`` [m] inside the block's y = −20 mm face
     at the nominal pose: the platform yields (its lateral stiffness is about
-    50 N/cm) and settles pressing the tool with about 5 N."""
+    50 N/cm) and settles pressing the tool with about 5 N. ``tool`` gives
+    the tip and the holder (default the idealised presets'), ``surface``
+    the block's imperfections (default none)."""
     outline = wooden_block()
-    r_tool = 2e-3
     z0 = emulator.geometry.nominal_pose.translation[2]
-    tool = np.array([0.0, -0.020 - r_tool + penetration, z0 + 0.015])
-    return PlanarObjectContact(outline, tool, r_tool=r_tool)
+    position = np.array([0.0, -0.020 - tool.r_tool + penetration, z0 + 0.015])
+    return PlanarObjectContact(outline, position, r_tool=tool.r_tool, k_n=tool.tool_stiffness,
+                               c_n=tool.holder_damping, k_t=tool.holder_lateral_stiffness,
+                               c_t=tool.holder_lateral_damping,
+                               surface=None if surface is None else Surface(outline, surface))
 
 
 REALISM = SurfaceParams(roughness=3e-5, waviness=5e-5, chips=20.0, steps=10.0,
@@ -55,22 +61,6 @@ REALISM = SurfaceParams(roughness=3e-5, waviness=5e-5, chips=20.0, steps=10.0,
 the tool presses."""
 
 
-def fitted_contact(emulator: Emulator, penetration: float = 1.9e-3) -> PlanarObjectContact:
-    """The wooden block against the tool the fitted preset gives it
-    (:func:`gauche_pin.simulation.tooling.tooling`): its 0.3 mm tip, its
-    30 N/mm holder and its surface, placed as :func:`block_contact` places
-    the ideal one."""
-    fitted = tooling("hardware_1989", "wooden_block")
-    outline = wooden_block()
-    z0 = emulator.geometry.nominal_pose.translation[2]
-    tool = np.array([0.0, -0.020 - fitted.r_tool + penetration, z0 + 0.015])
-    return PlanarObjectContact(outline, tool, r_tool=fitted.r_tool, k_n=fitted.tool_stiffness,
-                               c_n=fitted.holder_damping, k_t=fitted.holder_lateral_stiffness,
-                               c_t=fitted.holder_lateral_damping,
-                               surface=Surface(outline, dataclasses.replace(fitted.surface,
-                                                                            seed=1)))
-
-
 def realism_cost(n: int, rep: int) -> tuple[float, float, float]:
     """The median cost of one emulator step in contact [µs]: the ideal block
     on the idealised shared-memory preset, the block with every imperfection
@@ -78,18 +68,17 @@ def realism_cost(n: int, rep: int) -> tuple[float, float, float]:
     own tool and block (stacked orders, noise while moving, integer velocity
     orders); the three measured in alternation so that a noisy neighbour
     hits each."""
+    fitted_tool = tooling("hardware_1989", "wooden_block")
     emus = []
-    for preset, surface in (("shared_memory", None), ("shared_memory", REALISM),
-                            ("hardware_1989", "fitted")):
+    for preset, penetration, tool, surface in (
+            ("shared_memory", 1.7e-3, IDEALISED, None),
+            ("shared_memory", 1.7e-3, IDEALISED, REALISM),
+            ("hardware_1989", 1.9e-3, fitted_tool,
+             dataclasses.replace(fitted_tool.surface, seed=1))):
         emu = Emulator.from_preset(preset)
-        contact = block_contact(emu)
-        if surface == "fitted":
-            contact = fitted_contact(emu)
+        contact = block_contact(emu, penetration, tool, surface)
+        if preset == "hardware_1989":  # the jacks driven: its noise while moving counts
             emu.command_velocity(np.array([1e-5, -1e-5, 2e-5, 0.0, 1e-5, -2e-5]))
-        elif surface is not None:
-            contact = PlanarObjectContact(contact.outline, contact.tool_position,
-                                          r_tool=contact.r_tool,
-                                          surface=Surface(contact.outline, surface))
         emu.add_contact(contact)
         emu.advance(0.2)
         assert contact.info.active

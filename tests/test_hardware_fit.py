@@ -130,10 +130,13 @@ def test_the_sensitivity_study_moves_each_given_knob_one_grid_step(monkeypatch):
     ran = []
     monkeypatch.setattr(fit, "evaluate", lambda setting, **kw: ran.append(setting) or {
         c.label: {k: 0.0 for k in fit.STATISTICS} for c in fit.CASES})
-    known = [{"setting": base, "results": rows["base"]["results"]}]
-    again = fit.sensitivity(base, seeds=1, known=known)["rows"]
+    record = {"seeds": 1, "distance": 0.08,
+              "history": [{"setting": base, "results": rows["base"]["results"]}]}
+    again = fit.sensitivity(base, seeds=1, resume=record)["rows"]
     assert again["base"]["reused"] and again["base"]["results"] == rows["base"]["results"]
     assert not again["r_tool"]["reused"] and len(ran) == len(rows) - 1
+    with pytest.raises(ConfigurationError, match="resume"):
+        fit.sensitivity(base, seeds=2, resume=record)
     high = fit.sensitivity({k: v for k, v in base.items() if k != "friction_estimate"},
                            moves="high")["rows"]
     assert "friction_estimate" not in high and high["r_tool"]["value"] == 2e-3

@@ -287,8 +287,8 @@ def _spread_of(agg: dict[str, Any], key: str) -> dict[str, Any] | None:
         band = next((b for b in agg.get("bands", []) if b["low_N"] == lo
                      and b["high_N"] == hi), None)
         return None if band is None else band["percent"]
-    value = agg.get(name)
-    return None if value is None else value
+    spread: dict[str, Any] | None = agg.get(name)
+    return spread
 
 
 def _statistics(agg: dict[str, Any]) -> dict[str, float | None]:
@@ -351,6 +351,24 @@ def misfit(results: dict[str, dict[str, float | None]], cases: Sequence[Case] = 
     return total
 
 
+def _history_of(resume: dict[str, Any] | None, seeds: int,
+                distance: float | None) -> list[dict[str, Any]]:
+    """The evaluations of an earlier study's record (a copy of its
+    ``history``), checked to have run ``seeds`` seeds over ``distance``."""
+    if resume is None:
+        return []
+    if (resume.get("seeds"), resume.get("distance")) != (seeds, distance):
+        raise ConfigurationError(
+            f"the record to resume ran {resume.get('seeds')} seed(s) over "
+            f"{resume.get('distance')} m, not {seeds} over {distance} m", key="resume")
+    return [dict(h) for h in resume.get("history", ())]
+
+
+def _made(history: Sequence[dict[str, Any]], trial: dict[str, float]) -> dict[str, Any] | None:
+    """The evaluation of ``trial`` in ``history``, if it was made."""
+    return next((h for h in history if h["setting"] == trial), None)
+
+
 def _moved(knob: Knob, setting: dict[str, float], moves: str) -> float | None:
     """The value ``knob`` takes in a one-at-a-time trial around ``setting``:
     its ``high`` value (``moves="high"``), or one grid step up from its value
@@ -369,18 +387,19 @@ def _moved(knob: Knob, setting: dict[str, float], moves: str) -> float | None:
 
 def sensitivity(base: dict[str, float] | None = None, *, seeds: int = 2,
                 distance: float | None = 0.08, jobs: int | None = None, moves: str = "step",
-                known: Sequence[dict[str, Any]] = (),
+                resume: dict[str, Any] | None = None,
                 progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """One at a time: every statistic at the base setting and with each knob
     the base gives moved (``moves``: ``"step"``, one grid step up, down at
     the grid's top; ``"high"``, to its ``high`` value), and the misfit of
-    each. Every trial runs the same seeds. ``known`` holds evaluations
-    already made with these seeds and distance (a fit record's
-    ``history``): a trial with one of their settings takes its results
-    instead of running again (marked ``reused``)."""
+    each. Every trial runs the same seeds. ``resume`` is an earlier study's
+    record (a fit's, of the same seeds and distance): a trial with one of
+    its evaluations' settings takes its results instead of running again
+    (marked ``reused``)."""
     if moves not in ("step", "high"):
         raise ConfigurationError(f"moves must be 'step' or 'high', got {moves!r}", key="moves")
     setting = base_setting() if base is None else dict(base)
+    known = _history_of(resume, seeds, distance)
     trials: list[tuple[str, float | None]] = [("base", None)]
     trials += [(k.name, v) for k in KNOBS if (v := _moved(k, setting, moves)) is not None]
     rows: dict[str, Any] = {}
@@ -389,7 +408,7 @@ def sensitivity(base: dict[str, float] | None = None, *, seeds: int = 2,
         if value is not None:
             trial[name] = value
         t0 = time.perf_counter()
-        done = next((h for h in known if h["setting"] == trial), None)
+        done = _made(known, trial)
         results = (evaluate(trial, seeds=seeds, distance=distance, jobs=jobs) if done is None
                    else done["results"])
         rows[name] = {"value": value, "from": setting.get(name) if value is not None else None,
@@ -429,13 +448,7 @@ def fit(start: dict[str, float] | None = None, *, seeds: int = 2,
         raise ConfigurationError(f"unknown knob(s) {unknown} to fit; the knobs are "
                                  f"{sorted(by_name)}")
     moved = list(KNOBS) if knobs is None else [by_name[n] for n in knobs]
-    history: list[dict[str, Any]] = []
-    if resume is not None:
-        if (resume.get("seeds"), resume.get("distance")) != (seeds, distance):
-            raise ConfigurationError(
-                f"the fit to resume ran {resume.get('seeds')} seed(s) over "
-                f"{resume.get('distance')} m, not {seeds} over {distance} m", key="resume")
-        history = [dict(h) for h in resume["history"]]
+    history = _history_of(resume, seeds, distance)
     best = math.inf
 
     def study() -> dict[str, Any]:
@@ -446,7 +459,7 @@ def fit(start: dict[str, float] | None = None, *, seeds: int = 2,
                 "wall_time_s": sum(h["wall_time_s"] for h in history)}
 
     def run(trial: dict[str, float]) -> float:
-        done = next((h for h in history if h["setting"] == trial), None)
+        done = _made(history, trial)
         if done is not None:
             return float(done["misfit"])
         t0 = time.perf_counter()
@@ -678,13 +691,8 @@ def main(argv: list[str] | None = None) -> int:
             print(text, file=sys.stderr, flush=True)
 
         if args.study == "sensitivity":
-            if resume is not None and (resume.get("seeds"), resume.get("distance")) != (
-                    args.seeds, distance):
-                raise ConfigurationError("the record's evaluations ran other seeds or another "
-                                         "distance", key="resume")
             study = sensitivity(setting, seeds=args.seeds, distance=distance, jobs=args.jobs,
-                                moves=args.moves, progress=say,
-                                known=() if resume is None else resume.get("history", ()))
+                                moves=args.moves, progress=say, resume=resume)
             (out / "sensitivity.md").write_text(sensitivity_table(study), encoding="utf-8")
         elif args.study == "fit":
             def save(state: dict[str, Any]) -> None:

@@ -119,11 +119,13 @@ def test_the_sensitivity_table_shows_each_knobs_change_from_the_base():
 def test_the_sensitivity_study_moves_each_given_knob_one_grid_step(monkeypatch):
     monkeypatch.setattr(fit, "evaluate", lambda setting, **kw: {
         c.label: {k: float(setting["queue_bus"]) for k in fit.STATISTICS} for c in fit.CASES})
-    base = {**fit.base_setting(), "queue_bus": 200, "r_tool": 3e-4, "friction_estimate": 0.6}
+    base = {**fit.base_setting(), "queue_bus": 200, "r_tool": 3e-4, "friction_estimate": 0.6,
+            "lost_threshold": 2.0, "contact_threshold": 2.5}
     study = fit.sensitivity(base, seeds=1)
     rows = study["rows"]
     assert rows["queue_bus"]["value"] == 150 and rows["queue_bus"]["from"] == 200  # top: down
     assert rows["r_tool"]["value"] == 5e-4 and rows["friction_estimate"]["value"] == 0.8
+    assert rows["lost_threshold"]["value"] == 1.5 and rows["contact_threshold"]["value"] == 3.0
     assert set(rows) == {"base"} | {k.name for k in fit.KNOBS}
     assert rows["queue_bus"]["results"]["wood_shared_memory"]["mean_all"] == 150.0
     assert rows["r_tool"]["results"] == rows["base"]["results"]
@@ -223,3 +225,17 @@ def test_the_command_line_takes_a_records_setting_and_fails_in_one_line(tmp_path
     assert fit.main(["fit", "--resume", str(tmp_path / "bad.json"),
                      "--out", str(tmp_path / "c")]) == 2
     assert "setting" in capsys.readouterr().err
+
+
+def test_any_setting_of_the_law_thresholds_knobs_is_a_valid_law():
+    """The fit moves one knob at a time: every lost threshold of its grid
+    must stay at or under every contact threshold (the law refuses the
+    reverse), so that no trial is an invalid controller."""
+    by = {k.name: k for k in fit.KNOBS}
+    assert max(by["lost_threshold"].grid) <= min(by["contact_threshold"].grid)
+    case = next(c for c in fit.CASES if c.label == "wood_shared_memory")
+    for lost in by["lost_threshold"].grid:
+        for made in by["contact_threshold"].grid:
+            task = fit.case_task(case, {"lost_threshold": lost, "contact_threshold": made})
+            c = task.make_controller(0.016, 0.0).params
+            assert (c.lost_threshold, c.contact_threshold) == (lost, made)

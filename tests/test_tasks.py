@@ -14,7 +14,7 @@ import pinocchio as pin
 import pytest
 
 import gauche_pin as gp
-from gauche_pin.control import ContactState, Mode, load_controller
+from gauche_pin.control import ContactState, HybridForceController, Mode, load_controller
 from gauche_pin.errors import ConfigurationError, GauchePinError, MissingFileError
 from gauche_pin.hardware import Emulator
 from gauche_pin.simulation.outline import wooden_block
@@ -38,9 +38,10 @@ G = gp.main_gauche()
 
 
 def state(pose: pin.SE3, mode: Mode = Mode.LOST, since: float = 0.0,
-          normal=(0.0, -1.0, 0.0), tangent=(1.0, 0.0, 0.0), force=(0.0, 0.0, 0.0)):
+          normal=(0.0, -1.0, 0.0), tangent=(1.0, 0.0, 0.0), force=(0.0, 0.0, 0.0),
+          travel=(0.0, 0.0, 0.0)):
     return ContactState(0.0, pose, mode, since, pose.translation.copy(), np.array(normal),
-                        np.array(tangent), np.array(force))
+                        np.array(tangent), np.array(force), np.array(travel))
 
 
 # -- definitions -----------------------------------------------------------------------
@@ -71,6 +72,24 @@ def test_every_task_file_loads_and_runs_a_short_headless_episode(path, tmp_path)
     assert again.metadata["robot"]["preset"] == task.params.preset
 
 
+def test_the_statistics_count_contact_by_the_task_threshold_not_the_controller_one():
+    """The law's own thresholds (above the force it reads off contact) do not
+    change what the statistics call contact: that is the task's
+    statistics_threshold, 1 N unless given, for every controller."""
+    base = load_task(ROOT / "controllers" / "contour_wood.toml").replace(
+        stop_distance=0.002, max_time=20.0).with_controller("report_law")
+    law = base.replace_controller(contact_threshold=2.5, lost_threshold=2.0)
+    result = law.run()
+    assert result.log.metadata["contact_threshold"] == 1.0
+    assert result.stats["contact_threshold_N"] == 1.0
+    forces = result.log["force"][np.asarray(result.log["held"]) == 0]
+    assert result.stats["n_contact"] == int(np.sum(forces >= 1.0))
+    assert np.any((forces >= 1.0) & (forces < 2.5))  # samples the law's threshold would drop
+    again = law.replace(statistics_threshold=2.5).run()
+    assert again.stats["contact_threshold_N"] == 2.5
+    assert again.stats["n_contact"] < result.stats["n_contact"]
+
+
 @pytest.mark.parametrize("path", CONTROLLER_FILES, ids=lambda p: p.stem)
 def test_every_controller_file_loads_and_runs_a_short_episode(path):
     emu = Emulator.from_preset("shared_memory")
@@ -90,6 +109,7 @@ def test_every_controller_file_loads_and_runs_a_short_episode(path):
     ("[task]\ntype = 'contour'\nstop_distance = 'far'\n", "task.stop_distance"),
     ("[task]\ntype = 'contour'\nstart = [0.0, 0.0]\n", "task.start"),
     ("[task]\ntype = 'contour'\nrecovery_angle = 4.0\n", "task.recovery_angle"),
+    ("[task]\ntype = 'contour'\nstatistics_threshold = 0.0\n", "task.statistics_threshold"),
     ("[task]\ntype = 'contour'\npreset = 'usb'\n", "task.preset"),
     ("[task]\ntype = 'contour'\nseed = 1.5\n", "task.seed"),
     ("[task]\ntype = 'juggle'\n", "task.type"),
@@ -139,6 +159,55 @@ def test_recovery_turns_by_theta_towards_the_contact_then_again_after_L():
     np.testing.assert_allclose(v3, 4e-4 * np.array([math.cos(0.5), math.sin(0.5), 0.0]))
     with pytest.raises(ConfigurationError):
         ContactRecovery(angle=4.0, length=0.004, speed=4e-4)
+
+
+def test_recovery_turns_from_the_path_travelled_not_from_a_stray_last_tangent():
+    """At a corner the last cycle's force (and so its tangent) can point
+    anywhere; the path of the last millimetre cannot. With the operator's
+    sense given, the side is the object's whatever the last normal says."""
+    T = G.nominal_pose
+    stray = dict(normal=(0.6, 0.8, 0.0), tangent=(-0.8, 0.6, 0.0), travel=(1.0, 0.0, 0.0))
+    v = ContactRecovery(angle=0.5, length=0.004, speed=4e-4)(state(T, **stray))
+    # The path's direction turned, towards the side the stray normal gives (left).
+    np.testing.assert_allclose(v, 4e-4 * np.array([math.cos(0.5), math.sin(0.5), 0.0]))
+    # rotation_sense = 1: T_t = z × F_c, the object on the right of the travel.
+    v = ContactRecovery(angle=0.5, length=0.004, speed=4e-4, sense=1)(state(T, **stray))
+    np.testing.assert_allclose(v, 4e-4 * np.array([math.cos(0.5), -math.sin(0.5), 0.0]))
+    v = ContactRecovery(angle=0.5, length=0.004, speed=4e-4, sense=-1)(state(T, **stray))
+    np.testing.assert_allclose(v, 4e-4 * np.array([math.cos(0.5), math.sin(0.5), 0.0]))
+    # The sense agrees with the law's own tangent: T_t = sense·(z × n).
+    n = np.array([0.0, 1.0, 0.0])
+    for sense in (1, -1):
+        t = sense * np.cross([0.0, 0.0, 1.0], n)
+        v = ContactRecovery(angle=0.5, length=0.004, speed=4e-4, sense=sense)(
+            state(T, normal=(0.6, -0.8, 0.0), travel=tuple(t)))
+        assert float(v @ n) > 0.0  # turns towards the object, whatever the stray normal
+    with pytest.raises(ConfigurationError, match="sense"):
+        ContactRecovery(angle=0.5, length=0.004, speed=4e-4, sense=2)
+
+
+def test_the_controller_measures_its_travel_over_its_last_window_in_contact():
+    """ContactState.travel is the unit chord of the last complete
+    TRAVEL_WINDOW of motion in contact, in the task plane; zeros before."""
+    from gauche_pin.control.hybrid import TRAVEL_WINDOW as W
+
+    c = HybridForceController.from_params(limits={"period": 0.016, "latency": 0.0})
+    assert W == pytest.approx(3e-3)
+    p0 = G.nominal_pose.translation
+    c._track_travel(p0)
+    c._track_travel(p0 + W * np.array([-0.9, 0.1, 0.5]))  # under W in the plane
+    np.testing.assert_array_equal(c._travel, np.zeros(3))
+    c._track_travel(p0 + W * np.array([-1.2, 0.2, 0.5]))
+    first = np.array([-1.2, 0.2, 0.0]) / math.hypot(1.2, 0.2)
+    np.testing.assert_allclose(c._travel, first)
+    c._track_travel(p0 + W * np.array([-1.2, 0.8, 0.0]))  # a wander under W: not counted
+    np.testing.assert_allclose(c._travel, first)
+    c._enter(Mode.LOST)  # a new stretch of contact starts its own window...
+    c._enter(Mode.CONTACT)
+    c._track_travel(p0 + W * np.array([0.0, 0.5, 0.0]))
+    np.testing.assert_allclose(c._travel, first)
+    c._track_travel(p0 + W * np.array([0.0, 1.6, 0.0]))  # ...and keeps the old until then
+    np.testing.assert_allclose(c._travel, [0.0, 1.0, 0.0])
 
 
 def test_line_fit_uses_the_line_normal_on_a_straight_part_and_restarts_off_it():

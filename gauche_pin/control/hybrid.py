@@ -153,6 +153,12 @@ class ContactState:
             unit, world axes).
         tangent: (3,) the last tangent of travel (unit; zeros if none).
         force: (3,) the current F_c [N].
+        travel: (3,) the direction C actually moved along in contact over its
+            last complete :data:`TRAVEL_WINDOW` of motion (unit, world axes;
+            zeros before C has moved that far in contact). Unlike ``tangent``, one
+            cycle's force direction cannot turn it: a glitch, or the dynamic
+            forces of a contact breaking at a corner, make the last tangent
+            point anywhere, never the path.
     """
 
     t: float
@@ -163,6 +169,16 @@ class ContactState:
     normal: np.ndarray
     tangent: np.ndarray
     force: np.ndarray
+    travel: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+
+
+TRAVEL_WINDOW = 3e-3
+"""The motion in contact [m] over which :attr:`ContactState.travel` is
+measured, block by block (the last complete block counts): above the pose
+jitter (tens of µm) and above the wander of a law at a corner behind a deep
+order stack (3 s of backlog at 0.4 mm/s is 1.2 mm; measured on the fitted
+``hardware_1989``, where a 1 mm window sent the search the wrong way), below
+a contour's straight parts (tens of mm) and the recovery's L of 4 mm."""
 
 
 def push_along_last_normal(state: ContactState, speed: float) -> np.ndarray:
@@ -229,6 +245,8 @@ class HybridForceController(QPController):
         self._streak_t = math.nan  # the sample time last counted
         self.since = 0.0
         self.origin = np.zeros(3)
+        self._anchor: np.ndarray | None = None  # where the travel window began
+        self._travel = np.zeros(3)
 
     def set_reference(self, pose: Any) -> None:
         """Hold this pose's orientation (and, for planar tasks, its height
@@ -320,6 +338,7 @@ class HybridForceController(QPController):
                     direction = self._hook_direction(reading, pose, F)
                 v_n, v_t = self._law(F, magnitude, direction)
                 v = v_n + v_t
+                self._track_travel(position)
             else:  # LOST
                 if self._confirmed(magnitude >= p.contact_threshold, reading.t):
                     self._enter(Mode.CONTACT, reading.t, position)
@@ -350,8 +369,23 @@ class HybridForceController(QPController):
             self._streak_t = t
         return self._streak >= self.params.confirm_cycles
 
+    def _track_travel(self, position: np.ndarray) -> None:
+        """Measure the direction of travel in contact over TRAVEL_WINDOW."""
+        if self._anchor is None:
+            self._anchor = position.copy()
+            return
+        step = position - self._anchor
+        if self._planar:
+            step = step - float(step @ self.plane_normal) * self.plane_normal
+        length = float(np.linalg.norm(step))
+        if length >= TRAVEL_WINDOW:
+            self._travel = step / length
+            self._anchor = position.copy()
+
     def _enter(self, mode: Mode, t: float | None = None, position: np.ndarray | None = None
                ) -> None:
+        if mode != self.mode:
+            self._anchor = None  # a new stretch of contact measures its own travel
         self.mode = mode
         self._streak = 0
         if t is not None and position is not None:
@@ -360,7 +394,8 @@ class HybridForceController(QPController):
 
     def _state(self, reading: Reading, pose: pin.SE3, F: np.ndarray) -> ContactState:
         return ContactState(reading.t, pose, self.mode, self.since, self.origin.copy(),
-                            self.normal, np.array(self._tangent or (0.0, 0.0, 0.0)), F.copy())
+                            self.normal, np.array(self._tangent or (0.0, 0.0, 0.0)), F.copy(),
+                            self._travel.copy())
 
     def _hook_direction(self, reading: Reading, pose: pin.SE3, F: np.ndarray
                         ) -> tuple[float, float, float] | None:

@@ -344,7 +344,7 @@ _FAULTY: dict[str, Any] = dict(
 )
 
 HARDWARE_1989: dict[str, Any] = {
-    "queue_bus": 150,
+    "queue_bus": 50,
     "queue_serial": 100,
     "force_noise_moving": 1.0,
 }
@@ -353,12 +353,18 @@ HARDWARE_1989: dict[str, Any] = {
 stacks behind the bus-to-bus link and behind the serial link (one served per
 ``queue_service_period``, so a backlog of ``queue_bus`` × 20 ms and
 ``queue_serial`` × 80 ms), and the gauges' extra noise while the jacks run
-[counts]. The fit recorded in ``docs/hardware_1989/`` moved the stacks
-(100 → 150 and 50 → 62 orders in its first stage, ``fit_stage1.json``; 62
-→ 100 with the law's fitted μ̂ in the second, ``fit.json``: 3 s and 8 s of
-backlog); the noise is its starting value. Both depths are **inferred**: §2.3 says only that the
-velocity orders pile up and are "en général pas exécutée[s] immédiatement".
-The scene's fitted values are
+[counts]. The fit recorded in ``docs/hardware_1989/`` set the stacks in
+three stages. On 50 mm episodes (``stage2_50mm/``) it moved them 100 → 150
+and 50 → 62 orders in stage 1, then 62 → 100 with the law's fitted μ̂ in
+stage 2 (3 s and 8 s of backlog). On whole contours those 3 s held the
+law's force loop in a relay oscillation between about 2.5 and 9.5 N, and it
+lost the wood past its first corner. Stage 3 (``fit.json``) fits whole
+contours and starts the bus at 50 orders (1 s of backlog): the loop still
+swings, by about ±1 N, and goes round. The bus's trials at 25 and 75 were
+worse (misfit 9.5 and 4.9 against 3.9), and so was the serial link's at 75.
+The noise is its starting value. Both depths are **inferred**: §2.3 says
+only that the velocity orders pile up and are "en général pas
+exécutée[s] immédiatement". The scene's fitted values are
 :data:`gauche_pin.simulation.tooling.HARDWARE_1989_FIT`."""
 
 _SHARED_MEMORY: dict[str, Any] = dict(link_period=0.016, link_latency=0.004,

@@ -89,17 +89,19 @@ HARDWARE_1989_FIT: dict[str, float] = {
     "static_ratio": 1.3,
     "friction_variation": 0.2,
     "chips": 10.0,
-    "magnet_force": 1.0,
+    "magnet_force": 0.5,
 }
 """The fitted scene knobs (names of
 :data:`gauche_pin.studies.hardware_1989.KNOBS`): tip radius [m], holder
 stiffness [N/m], roughness [m], μ_s/μ, friction variation, chips [1/m],
 the coil's magnet pull [N]. The fit's first stage
-(``docs/hardware_1989/fit_stage1.json``) moved the tip (0.5 → 0.3 mm) and
-the holder (20 → 30 N/mm); the surface's values are its starting ones (its
-budget ended before their turn; the sensitivity study,
-``docs/hardware_1989/sensitivity.md``, measures what each would change),
-each within the plausible range its knob states."""
+(``docs/hardware_1989/stage2_50mm/fit_stage1.json``) moved the tip (0.5 →
+0.3 mm) and the holder (20 → 30 N/mm). Its third, on whole contours
+(``docs/hardware_1989/fit.json``), moved the magnet's pull 1 → 0.5 N. The
+other surface values are the fit's starting ones (no stage reached them; the
+sensitivity study, ``docs/hardware_1989/stage2_50mm/sensitivity.md``,
+measures what each would change on 50 mm episodes), each within the
+plausible range its knob states."""
 
 
 def tooling(preset: str, object_: str) -> Tooling:

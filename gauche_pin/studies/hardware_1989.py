@@ -32,23 +32,28 @@ setting of them, and measures how far the statistics land from the report's:
 
 The command line writes each study's JSON and a Markdown table::
 
+    python -m gauche_pin.studies.hardware_1989 fit --seeds 1 --distance 0 --budget 9 \
+        --knobs magnet_force,queue_serial,friction_estimate,queue_bus \
+        --setting @START.json --out DIR          # stage 3: whole contours
+    python -m gauche_pin.studies.hardware_1989 validate --seeds 10 --distance 0 \
+        --controllers report_law --out DIR2
     python -m gauche_pin.studies.hardware_1989 sensitivity --seeds 1 --distance 0.05 \
-        --resume docs/hardware_1989/fit.json --out DIR   # around the fit's best setting
-    python -m gauche_pin.studies.hardware_1989 fit --seeds 1 --distance 0.05 --budget 8 --out DIR
-    python -m gauche_pin.studies.hardware_1989 fit --resume DIR/fit.json --knobs queue_serial \
-        --seeds 1 --distance 0.05 --budget 10 --out DIR2
-    python -m gauche_pin.studies.hardware_1989 validate --seeds 10 --distance 0.05 --out DIR
+        --resume FIT.json --out DIR3              # around a fit's best setting
 
-**Shortened episodes.** A whole contour is 200-500 s of robot time on the
-idealised presets and several times that on the fitted ones, where the
-law's force swings make it crawl (30 mm of the wood took 421 s); the
-studies follow ``distance`` of contour from the first contact instead (a
-fraction of the outline, with its corners), which changes the statistics'
-mix of corners and faces a little. ``--distance 0`` follows whole contours.
+**Whole contours or shortened episodes.** The report's statistics are of
+whole contours (200-500 s of robot time on the idealised presets, up to the
+tasks' 1200 s limit on the fitted ones: the law's force swings slow its
+tangent motion, and each corner costs a search). ``distance`` follows that
+much contour from the first contact instead, a fraction of the outline with
+at most a corner or two. The fit's first two stages did that (50 mm); on
+whole contours their hardware lost the wood past its first corner, so the
+third stage fits whole contours (``--distance 0``).
 
-The fit's record is ``docs/hardware_1989/`` (``fit.json`` and ``fit.md``,
-the first stage's ``fit_stage1.*``, ``sensitivity.*`` and the validation's
-``validation.*``): measurements on a 2-core VM, whose episodes are
+The record is ``docs/hardware_1989/``: the current fit (``fit.json``,
+``fit.md``, stage 3) and the report's law's validation on it
+(``validation.*``, a ``stats.json`` per case); ``stage2_50mm/`` holds the
+first two stages, their sensitivity study and their validation with the QP
+controllers. All are measurements on a 2-core VM, whose episodes are
 deterministic per seed there.
 """
 
@@ -212,6 +217,15 @@ KNOBS: tuple[Knob, ...] = (
              "which it does not print; 0.15-0.8 spans the dry contacts of plastic, wood and "
              "steel. Above the true μ the correction removes more than the friction and "
              "the law presses above its set-point, more so behind a deep stack (inferred)"),
+    Knob("lost_threshold", "controller", "lost_threshold", (0.5, 1.0, 1.5, 2.0), None, 2.0,
+         why="the force under which the law calls the contact lost, which the report does "
+             "not print: above the off-contact force the law reads while it moves, about "
+             "1.5 N on the fitted hardware (its own velocity steps ring the elastic dampers, "
+             "§4.2, and no filter removes the glitches), else a phantom contact is followed "
+             "round the corner where the real one broke (measured; inferred)"),
+    Knob("contact_threshold", "controller", "contact_threshold", (2.0, 2.5, 3.0),
+         None, 3.0, why="the force over which the law calls the contact made again: above "
+                        "the lost threshold (hysteresis), within half the 5 N set-point"),
     Knob("force_noise_moving", "emulator", "force_noise_moving", (0.0, 1.0, 2.0, 3.0), 1.0,
          3.0, why="the switching drives' noise on the gauges while the jacks run (§2.3), "
                   "within §2.4.1's error table (at most 4 counts of total noise)"),

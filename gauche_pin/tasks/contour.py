@@ -177,6 +177,13 @@ class ContourParams(TaskParams):
         holder_damping, holder_lateral_stiffness, holder_lateral_damping:
             the rest of the holder (see
             :class:`~gauche_pin.simulation.scene.ObjectScene`).
+        statistics_threshold: the force [N] over which a sample counts as
+            contact in the run's statistics (§2.5.1.2: the points without
+            contact are removed "par un simple seuillage"). It is the
+            analysis's, not the controller's: the same for every controller,
+            so that the report's law, whose own thresholds sit above the
+            force it reads off contact, and the QP controller are measured
+            alike.
         surface: the object's imperfections, TOML table ``[task.surface]``
             (:class:`~gauche_pin.simulation.surface.SurfaceParams`); its
             ``seed`` defaults to the run's.
@@ -208,6 +215,7 @@ class ContourParams(TaskParams):
     holder_damping: float | None = param(None, unit="N·s/m", ge=0.0, le=1e4)
     holder_lateral_stiffness: float | None = param(None, unit="N/m", ge=1e2, le=1e7)
     holder_lateral_damping: float | None = param(None, unit="N·s/m", ge=0.0, le=1e4)
+    statistics_threshold: float = param(1.0, unit="N", gt=0.0, le=100.0)
     surface: SurfaceParams | None = None
 
     def tooling(self) -> Tooling:

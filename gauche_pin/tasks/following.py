@@ -71,7 +71,7 @@ class FollowingTask(Task):
         p = self.params
         controller.on_lost_contact = ContactRecovery(
             p.recovery_angle, p.recovery_length, controller.params.speed,
-            controller.plane_normal)
+            controller.plane_normal, controller.params.rotation_sense)
 
     def execute(self, robot: Robot, *, out: str | Path | None = None,
                 progress: Progress | None = None, viewer: Any = None) -> TaskResult:
@@ -93,7 +93,8 @@ class FollowingTask(Task):
             "task": self.kind, "name": self.name, "robot": robot.describe(),
             "controller": controller.kind, "controller_file": self.controller_file,
             "force_setpoint": c.force_setpoint, "speed": c.speed,
-            "contact_threshold": c.contact_threshold, "link_period": robot.link_period,
+            "contact_threshold": getattr(p, "statistics_threshold", c.contact_threshold),
+            "link_period": robot.link_period,
             "duration": duration,
             "wall_time": wall, "stop": stop, "source": self.source,
             "saturated_readings": controller.glitch_filter.saturated_count.tolist(),

@@ -8,9 +8,20 @@ manipulator starts the strategy again from the current point."
 :class:`ContactRecovery` is a lost-contact hook for
 :class:`~gauche_pin.control.HybridForceController`: each call returns the
 search velocity of the platform. The first leg of the search turns the last
-direction of travel by θ towards the side where the contact was (the last
-force direction); every further leg, after L, turns by θ again in the same
-sense, so that the search winds around a sharp corner instead of leaving it.
+direction of travel by θ towards the side where the contact was; every
+further leg, after L, turns by θ again in the same sense, so that the search
+winds around a sharp corner instead of leaving it.
+
+"Its previous direction" is read from the path: the direction the tool
+moved along over its last millimetre in contact
+(:attr:`~gauche_pin.control.hybrid.ContactState.travel`), not the tangent of
+the last cycle, which follows the last force direction and points anywhere
+when the contact breaks at a corner (the dynamic forces of the break, a
+glitched reading). Before a millimetre of contact it falls back to the last
+tangent. The side is the operator's sense of rotation when given (T_t =
+sense·(n_plane × F_c) puts the object on the right of the travel for
+``rotation_sense = 1``, on its left for -1), else the side of the last force
+direction.
 """
 
 from __future__ import annotations
@@ -36,18 +47,25 @@ class ContactRecovery:
         speed: search speed [m/s], > 0.
         plane_normal: normal of the task plane (world axes); the directions
             turn about it.
+        sense: the controller's ``rotation_sense`` (1 or -1): the object is
+            on that side of the travel, and the search turns towards it;
+            None takes the side of the last force direction.
 
     Attributes:
         legs: search legs started since the last contact loss.
     """
 
     def __init__(self, angle: float, length: float, speed: float,
-                 plane_normal: Any = (0.0, 0.0, 1.0)) -> None:
+                 plane_normal: Any = (0.0, 0.0, 1.0), sense: int | None = None) -> None:
         for key, value, ok in (("angle", angle, 0.0 < angle < math.pi),
                                ("length", length, length > 0.0),
                                ("speed", speed, speed > 0.0)):
             if not (isinstance(value, int | float) and math.isfinite(value) and ok):
                 raise ConfigurationError(f"invalid recovery {key} {value!r}", key=key)
+        if sense not in (None, 1, -1) or isinstance(sense, bool):
+            raise ConfigurationError(f"invalid recovery sense {sense!r}: 1, -1 or None",
+                                     key="sense")
+        self.sense = sense
         n = np.asarray(plane_normal, dtype=float)
         if n.shape != (3,) or not np.all(np.isfinite(n)) or np.linalg.norm(n) < 1e-9:
             raise ConfigurationError(f"plane_normal must be a finite non-zero 3-vector, got "
@@ -67,14 +85,19 @@ class ContactRecovery:
         position = state.pose.translation
         if self._since != state.since:  # a new loss: the first leg (Fig. 2.13)
             self._since = state.since
-            previous = self._in_plane(state.tangent)
+            previous = self._in_plane(state.travel)
+            if previous is None:
+                previous = self._in_plane(state.tangent)
             towards = self._in_plane(state.normal)
             if previous is None:  # no motion to turn from: go back towards the contact
                 previous = towards if towards is not None else np.zeros(3)
                 self._direction = previous
             else:
-                side = 1.0 if towards is None else float(
-                    np.cross(previous, towards) @ self.plane_normal)
+                if self.sense is not None:
+                    side = -float(self.sense)  # T_t × F_c = −sense·n_plane
+                else:
+                    side = 1.0 if towards is None else float(
+                        np.cross(previous, towards) @ self.plane_normal)
                 self._sense = 1.0 if side >= 0.0 else -1.0
                 self._direction = self._turn(previous)
             self._origin = position.copy()

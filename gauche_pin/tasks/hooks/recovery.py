@@ -13,11 +13,11 @@ further leg, after L, turns by θ again in the same sense, so that the search
 winds around a sharp corner instead of leaving it.
 
 "Its previous direction" is read from the path: the direction the tool
-moved along over its last millimetre in contact
+moved along over its last 3 mm in contact
 (:attr:`~gauche_pin.control.hybrid.ContactState.travel`), not the tangent of
 the last cycle, which follows the last force direction and points anywhere
 when the contact breaks at a corner (the dynamic forces of the break, a
-glitched reading). Before a millimetre of contact it falls back to the last
+glitched reading). Before that much contact it falls back to the last
 tangent. The side is the operator's sense of rotation when given (T_t =
 sense·(n_plane × F_c) puts the object on the right of the travel for
 ``rotation_sense = 1``, on its left for -1), else the side of the last force
@@ -48,8 +48,9 @@ class ContactRecovery:
         plane_normal: normal of the task plane (world axes); the directions
             turn about it.
         sense: the controller's ``rotation_sense`` (1 or -1): the object is
-            on that side of the travel, and the search turns towards it;
-            None takes the side of the last force direction.
+            on the right of the travel for 1, on its left for -1, and the
+            search turns towards it; None takes the side of the last force
+            direction.
 
     Attributes:
         legs: search legs started since the last contact loss.

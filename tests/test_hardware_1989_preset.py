@@ -28,8 +28,9 @@ def test_the_fitted_presets_are_the_reports_links_with_the_fitted_values():
         knob = "queue_bus" if link == "shared_memory" else "queue_serial"
         assert fitted.queue_capacity == HARDWARE_1989[knob]
         assert fitted.force_noise_moving == HARDWARE_1989["force_noise_moving"]
+        assert fitted.damper_damping == HARDWARE_1989["damper_damping"] != base.damper_damping
         same = {f.name for f in dataclasses.fields(EmulatorParams)} - {
-            "name", "queue_capacity", "force_noise_moving"}
+            "name", "queue_capacity", "force_noise_moving", "damper_damping"}
         for key in same:  # the link, its faults and its rates are the report's link's
             assert getattr(fitted, key) == getattr(base, key), (name, key)
     # the serial link stacks longer than the bus (the report finds it worse)
@@ -65,16 +66,9 @@ def test_a_tasks_own_keys_replace_the_presets_and_a_surface_table_replaces_it_wh
         task.replace(r_tool=-1e-3)
 
 
-def test_the_fit_setting_of_the_presets_builds_the_fitted_presets_runs():
-    """The fit evaluates knobs on the idealised link presets; the fitted
-    presets must be the same hardware: the same emulator values and the same
-    scene for every case."""
-    setting = {**fit.base_setting(), **HARDWARE_1989_FIT,
-               **{k: v for k, v in HARDWARE_1989.items()}}
-    law_gain = load_task("contour_wood").with_controller("report_law").controller_table.get(
-        "force_gain")
-    if law_gain is not None:
-        setting["force_gain"] = law_gain
+def _same_runs(setting: dict) -> None:
+    """Every case's task in the fit under ``setting`` is the shipped one: the
+    same emulator values, scene, start, law keys and search."""
     for case in fit.CASES:
         studied = fit.case_task(case, setting)
         shipped = fit.fitted_task(case)
@@ -86,8 +80,26 @@ def test_the_fit_setting_of_the_presets_builds_the_fitted_presets_runs():
         assert dataclasses.replace(sa, surface=None) == dataclasses.replace(sb, surface=None)
         assert sa.surface == sb.surface, case.label
         assert studied.params.start == shipped.params.start, case.label
+        assert studied.params.recovery_length == shipped.params.recovery_length, case.label
+        pa, pb = (t.make_controller(a.link_period, a.order_latency).params
+                  for t in (studied, shipped))
+        for key in LAW_OWN:
+            assert getattr(pa, key) == getattr(pb, key), (case.label, key)
         assert studied.controller_table["force_setpoint"] == case.setpoint
         assert shipped.controller_table["force_setpoint"] == case.setpoint
+
+
+def test_the_fit_setting_of_the_presets_builds_the_fitted_presets_runs():
+    """The fit evaluates knobs on the idealised link presets; the fitted
+    presets must be the same hardware: the same emulator values and the same
+    scene for every case."""
+    setting = {**fit.base_setting(), **HARDWARE_1989_FIT,
+               **{k: v for k, v in HARDWARE_1989.items()}}
+    law_gain = load_task("contour_wood").with_controller("report_law").controller_table.get(
+        "force_gain")
+    if law_gain is not None:
+        setting["force_gain"] = law_gain
+    _same_runs(setting)  # the law's and the tasks' own keys: those of their files
 
 
 def test_velocity_orders_are_whole_units_of_the_controllers_unit():
@@ -142,29 +154,30 @@ STAGE2 = RECORD / "stage2_50mm"
 """The first two stages' record (50 mm episodes, a 3 s bus stack): kept as
 history, with the QP controllers' validation on that hardware."""
 
-LAW_OWN = ("force_gain", "friction_estimate", "lost_threshold", "contact_threshold")
+STAGE3 = RECORD / "stage3"
+"""Stage 3's record (whole contours, one seed per evaluation) and its
+validation, which missed the wood's bands and the coil's contact forces."""
+
+LAW_OWN = ("force_gain", "friction_estimate", "lost_threshold", "contact_threshold",
+           "confirm_cycles")
 """Knobs that are the report's law's own keys (controllers/report_law.toml)."""
 
 
 def test_the_shipped_presets_are_the_recorded_fits_best_setting():
     """docs/hardware_1989/fit.json records the fit (every evaluation, its
-    cost); the presets and the law's file must hold its best setting, so that
-    the record never describes other hardware than the one shipped."""
+    cost); the presets, the law's file and the tasks must hold its best
+    setting, so that the record never describes other hardware, law or
+    search than the ones shipped."""
     record = json.loads((RECORD / "fit.json").read_text())
     best = min(record["history"], key=lambda h: h["misfit"])
     assert record["setting"] == best["setting"] and record["misfit"] == best["misfit"]
-    assert record["distance"] is None  # whole contours
+    assert record["distance"] is None and record["seeds"] >= 2  # whole contours, 2 seeds
     shipped = {**HARDWARE_1989, **HARDWARE_1989_FIT}
-    law = load_task("contour_wood").with_controller("report_law").make_controller(0.016, 0.0)
-    for name, value in record["setting"].items():
-        if name in shipped:
-            assert shipped[name] == pytest.approx(value), name
-        elif name in LAW_OWN:
-            assert getattr(law.params, name) == value, name
-        else:  # a knob not in the presets keeps the fit's base everywhere
-            knob = next(k for k in fit.KNOBS if k.name == name)
-            assert value == knob.base, name
-    assert set(shipped) <= set(record["setting"])
+    for name, value in shipped.items():
+        assert record["setting"][name] == pytest.approx(value), name
+    _same_runs(record["setting"])
+    # the knobs it gives beyond the presets are the law's and the tasks' own
+    assert {"friction_estimate_coil", "recovery_length_wood", *LAW_OWN} <= set(record["setting"])
     assert record["evaluations"] == len(record["history"]) <= record["budget"]
 
 
@@ -179,7 +192,8 @@ def _law(label: str) -> dict:
 
 
 @pytest.mark.parametrize(("folder", "controllers"), [
-    (RECORD, ["report_law"]), (STAGE2, list(fit.VALIDATION_CONTROLLERS))])
+    (RECORD, ["report_law"]), (STAGE3, ["report_law"]),
+    (STAGE2, list(fit.VALIDATION_CONTROLLERS))])
 def test_each_validation_ran_its_controllers_on_the_same_ten_seeds(folder, controllers):
     study = _validation(folder)
     assert study["seeds"] >= 10 and study["controllers"] == controllers
@@ -202,7 +216,7 @@ def test_each_validation_ran_its_controllers_on_the_same_ten_seeds(folder, contr
 def test_the_current_validation_follows_whole_contours():
     """The report's statistics are of whole contours: the validation follows
     each object once round (the stage-2 one followed 50 mm)."""
-    assert _validation()["distance"] is None
+    assert _validation()["distance"] is None and _validation(STAGE3)["distance"] is None
     assert _validation(STAGE2)["distance"] == pytest.approx(0.05)
     for case in fit.CASES:
         batch = json.loads((RECORD / case.label / "report_law" / "stats.json").read_text())
@@ -210,22 +224,31 @@ def test_the_current_validation_follows_whole_contours():
         assert float(np.median(lengths)) > 0.1, case.label  # round the object, not 50 mm
 
 
-_OPEN = "issue 11 open: "
-
-
-def _missed(why: str) -> pytest.MarkDecorator:
-    """A criterion of issue 11 the record does not meet yet: a strict
-    expected failure, on the assertion only (a broken record still fails)."""
-    return pytest.mark.xfail(strict=True, raises=AssertionError, reason=_OPEN + why)
+def test_stage_3s_record_shows_what_stage_4_fixed():
+    """Stage 3's hardware, law and search missed the wood's bands (its
+    searches round the corners counted as contour out of band) and the
+    coil's contact forces (the law's one μ̂ of 0.6 holds |F| near
+    5·sqrt(1 + 0.6²) = 5.83 N on every object); stage 4 changed the wood's
+    recovery L, the coil's μ̂, the serial stack, the dampers' damping and
+    the law's confirmation for them."""
+    old = _validation(STAGE3)["cases"]
+    law = {label: old[label]["controllers"]["report_law"]["median"] for label in old}
+    assert law["wood_shared_memory"]["band_2.5_7.5"] < 60.0
+    assert law["wood_shared_memory"]["band_4.5_5.5"] < 16.0
+    assert law["coil_serial_link"]["mean_contact"] < 0.85 * 7.74
+    assert law["coil_shared_memory"]["mean_contact"] < 0.85 * 6.68
+    record = json.loads((STAGE3 / "fit.json").read_text())["setting"]
+    now = json.loads((RECORD / "fit.json").read_text())["setting"]
+    assert {k for k in now if record.get(k) != now[k]} == {
+        "recovery_length_wood", "friction_estimate_coil", "queue_serial", "damper_damping",
+        "confirm_cycles"}
 
 
 @pytest.mark.parametrize(("label", "key"), [
     ("coil_shared_memory", "band_2.5_7.5"),
     ("coil_shared_memory", "band_4.5_5.5"),
-    pytest.param("wood_shared_memory", "band_2.5_7.5", marks=_missed(
-        "the wood keeps 53.9 % in 2.5-7.5 N over whole contours (report 70 %)")),
-    pytest.param("wood_shared_memory", "band_4.5_5.5", marks=_missed(
-        "the wood keeps 15.0 % in 4.5-5.5 N over whole contours (report 26 %)")),
+    ("wood_shared_memory", "band_2.5_7.5"),
+    ("wood_shared_memory", "band_4.5_5.5"),
 ])
 def test_the_laws_band_shares_land_within_ten_points_of_the_reports(label, key):
     law = _law(label)
@@ -234,13 +257,7 @@ def test_the_laws_band_shares_land_within_ten_points_of_the_reports(label, key):
 
 
 @pytest.mark.parametrize("label", [
-    pytest.param("coil_serial_link", marks=_missed(
-        "the coil on the serial link: 5.92 N (report 7.74 N)")),
-    pytest.param("coil_shared_memory", marks=_missed(
-        "the coil on the bus: 5.59 N (report 6.68 N)")),
-    "wood_shared_memory",
-    "spanner_serial_link",
-])
+    "coil_serial_link", "coil_shared_memory", "wood_shared_memory", "spanner_serial_link"])
 def test_the_laws_mean_contact_force_lands_within_15_percent_of_the_reports(label):
     law = _law(label)
     target = _validation()["cases"][label]["targets"]["mean_contact"]
@@ -250,7 +267,7 @@ def test_the_laws_mean_contact_force_lands_within_15_percent_of_the_reports(labe
 def test_the_serial_links_excess_over_the_setpoint_is_above_the_buss():
     """§2.5.1.1: 72 % on the serial link against 33 % on the bus. On the
     fitted presets the report's law's median serial excess is above its
-    bus one (the serial link's deeper stack, 8 s against 1 s, makes it); on
+    bus one (the serial link's deeper stack, 12 s against 1 s, makes it); on
     the stage-2 hardware the QP controller retuned for the stack showed the
     same on every seed."""
     serial = _law("coil_serial_link")["median"]["excess"]

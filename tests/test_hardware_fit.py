@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 import math
+import tomllib
+from pathlib import Path
 
 import pytest
 
@@ -12,6 +14,8 @@ from gauche_pin.control import ReportLawController
 from gauche_pin.errors import ConfigurationError
 from gauche_pin.studies import hardware_1989 as fit
 from gauche_pin.tasks import load_task
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_the_cases_are_the_reports_four_runs_with_its_numbers():
@@ -64,21 +68,29 @@ def test_a_setting_becomes_the_cases_task():
 
 def test_a_knob_without_a_base_leaves_each_task_its_own_value():
     """μ̂ has no base: the base setting keeps the controller's own (the
-    law's first-pass 0.6 of controllers/report_law.toml; the QP's, each
-    object's: the coil's 0.15, the wood's 0.3); a setting that gives it sets
-    it for every case."""
+    law's first-pass 0.6 of controllers/report_law.toml, and its entry for
+    the coil; the QP's, each object's: the coil's 0.15, the wood's 0.3); a
+    setting that gives it sets it for every case, the coil's knob over it."""
     assert "friction_estimate" not in fit.base_setting()
+    assert "friction_estimate_coil" not in fit.base_setting()
     by = {c.label: c for c in fit.CASES}
     labels = ("coil_shared_memory", "wood_shared_memory")
     law = {label: fit.case_task(by[label], fit.base_setting()).controller_table[
         "friction_estimate"] for label in labels}
-    assert law == {"coil_shared_memory": 0.6, "wood_shared_memory": 0.6}
+    file = tomllib.loads((ROOT / "controllers" / "report_law.toml").read_text())["controller"]
+    coil = file["friction_estimate_by_object"]["contactor_coil"]
+    assert law == {"coil_shared_memory": coil, "wood_shared_memory": 0.6}
+    assert coil != 0.6  # the coil's own, fitted
     own = {label: fit.case_task(by[label], fit.base_setting(), controller="hybrid_force")
            .controller_table["friction_estimate"] for label in labels}
     assert own == {"coil_shared_memory": 0.15, "wood_shared_memory": 0.3}
     given = {**fit.base_setting(), "friction_estimate": 0.45}
     for case in fit.CASES:
         assert fit.case_task(case, given).controller_table["friction_estimate"] == 0.45
+    both = {**given, "friction_estimate_coil": 1.2}
+    for case in fit.CASES:
+        assert fit.case_task(case, both).controller_table["friction_estimate"] == (
+            1.2 if case.object == "contactor_coil" else 0.45)
 
 
 def test_the_misfit_is_the_sum_of_relative_and_band_errors():
@@ -120,12 +132,16 @@ def test_the_sensitivity_study_moves_each_given_knob_one_grid_step(monkeypatch):
     monkeypatch.setattr(fit, "evaluate", lambda setting, **kw: {
         c.label: {k: float(setting["queue_bus"]) for k in fit.STATISTICS} for c in fit.CASES})
     base = {**fit.base_setting(), "queue_bus": 200, "r_tool": 3e-4, "friction_estimate": 0.6,
-            "lost_threshold": 2.0, "contact_threshold": 2.5}
+            "lost_threshold": 2.0, "contact_threshold": 2.5, "friction_estimate_coil": 1.2,
+            "recovery_length_wood": 4e-3, "confirm_cycles": 8}
     study = fit.sensitivity(base, seeds=1)
     rows = study["rows"]
     assert rows["queue_bus"]["value"] == 150 and rows["queue_bus"]["from"] == 200  # top: down
     assert rows["r_tool"]["value"] == 5e-4 and rows["friction_estimate"]["value"] == 0.8
     assert rows["lost_threshold"]["value"] == 1.5 and rows["contact_threshold"]["value"] == 3.0
+    assert rows["friction_estimate_coil"]["value"] == 1.0  # top of its grid: down
+    assert rows["recovery_length_wood"]["value"] == 6e-3
+    assert rows["confirm_cycles"]["value"] == 16 and rows["damper_damping"]["value"] == 200.0
     assert set(rows) == {"base"} | {k.name for k in fit.KNOBS}
     assert rows["queue_bus"]["results"]["wood_shared_memory"]["mean_all"] == 150.0
     assert rows["r_tool"]["results"] == rows["base"]["results"]
@@ -181,6 +197,35 @@ def test_the_fit_moves_only_the_named_knobs_down_the_misfit_within_its_budget(mo
     assert short["evaluations"] == 2 and short["setting"]["friction_estimate"] == 0.45
     with pytest.raises(ConfigurationError, match="nope"):
         fit.fit(start, knobs=["nope"])
+
+
+def test_a_trial_runs_again_only_the_cases_its_knob_acts_on(monkeypatch):
+    """A coil-only knob re-runs the two coil cases, a serial-link one the
+    two serial cases; the others keep the current setting's results."""
+    ran = []
+
+    def evaluate(setting, *, cases, **kw):
+        ran.append(sorted(c.label for c in cases))
+        return {c.label: {"mean_all": setting["friction_estimate_coil"]
+                          + setting["queue_serial"] / 1000} for c in cases}
+
+    monkeypatch.setattr(fit, "evaluate", evaluate)
+    monkeypatch.setattr(fit, "misfit", lambda r: -sum(v["mean_all"] for v in r.values()))
+    start = {**fit.base_setting(), "friction_estimate_coil": 0.8, "queue_serial": 50}
+    study = fit.fit(start, knobs=["friction_estimate_coil", "queue_serial"], budget=3)
+    assert ran == [sorted(c.label for c in fit.CASES),
+                   ["coil_serial_link", "coil_shared_memory"],  # μ̂ 0.6: worse
+                   ["coil_serial_link", "coil_shared_memory"]]  # μ̂ 1.0: kept
+    assert [h["ran"] for h in study["history"]][1:] == [
+        ["coil_serial_link", "coil_shared_memory"]] * 2
+    best = study["results"]
+    assert best["wood_shared_memory"]["mean_all"] == pytest.approx(0.85)  # the start's
+    assert best["coil_shared_memory"]["mean_all"] == pytest.approx(1.05)
+    ran.clear()
+    fit.fit(study["setting"], knobs=["queue_serial"], budget=2)
+    assert ran[1] == ["coil_serial_link", "spanner_serial_link"]
+    assert {c.label for c in fit.CASES if c.object == "contactor_coil"} == {
+        "coil_serial_link", "coil_shared_memory"}
 
 
 def test_a_resumed_fit_runs_only_the_settings_its_record_lacks(monkeypatch):

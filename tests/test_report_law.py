@@ -167,10 +167,12 @@ def test_a_task_takes_another_controller_and_keeps_its_own_keys():
     assert law.controller_table["orientation_gain"] == 0.0
     for key in ("force_setpoint", "speed", "search_velocity", "rotation_sense"):
         assert law.controller_table[key] == task.controller_table[key], key
-    # the law's own first-pass μ̂ (fitted, controllers/report_law.toml) replaces the task's
+    # the law's own first-pass μ̂ for the coil (fitted, controllers/report_law.toml's
+    # per-object table) replaces the task's
     assert task.controller_table["friction_estimate"] == 0.15
-    assert law.controller_table["friction_estimate"] == 0.6
-    assert law.make_controller(0.016, 0.004).params.friction_estimate == 0.6
+    assert law.controller_table["friction_estimate"] == 0.8
+    assert law.make_controller(0.016, 0.004).params.friction_estimate == 0.8
+    assert "friction_estimate_by_object" not in law.controller_table
     assert law.controller_file is not None and law.controller_file.endswith("report_law.toml")
     assert law.replace(seed=4).controller_file == law.controller_file
     controller = law.make_controller(0.016, 0.004)
@@ -179,6 +181,37 @@ def test_a_task_takes_another_controller_and_keeps_its_own_keys():
         task.with_controller("report_lw")
     with pytest.raises(ConfigurationError, match="missing \\[controller\\]"):
         task.with_controller(ROOT / "pyproject.toml")
+
+
+def test_the_law_takes_the_mu_hat_of_the_object_on_the_platform(tmp_path):
+    """The per-object table: the task's object's entry, else the file's μ̂;
+    a task without an object keeps the file's; a later replace wins."""
+    wood = load_task("contour_wood").with_controller("report_law")
+    assert wood.controller_table["friction_estimate"] == 0.6  # no wood entry
+    crank = load_task("crank").with_controller("report_law")
+    assert crank.handled_object is None and crank.controller_table["friction_estimate"] == 0.6
+    coil = load_task("contour_coil").with_controller("report_law")
+    assert coil.replace_controller(friction_estimate=0.3).make_controller(
+        0.016, 0.004).params.friction_estimate == 0.3
+    # a file of one's own
+    f = tmp_path / "law.toml"
+    for table, match in (("wooden_block = 0.45", None),
+                         ("wooden_blok = 0.45", "unknown object 'wooden_blok'"),
+                         ("wooden_block = -0.1", "finite number"),
+                         ("wooden_block = nan", "finite number"),
+                         ("wooden_block = true", "finite number")):
+        f.write_text("[controller]\ntype = 'report_law'\nfriction_estimate = 0.6\n"
+                     f"[controller.friction_estimate_by_object]\n{table}\n")
+        if match is None:
+            t = load_task("contour_wood").with_controller(f)
+            assert t.controller_table["friction_estimate"] == 0.45
+        else:
+            with pytest.raises(ConfigurationError, match=match) as info:
+                load_task("contour_wood").with_controller(f)
+            assert info.value.key.startswith("controller.friction_estimate_by_object.")
+    f.write_text("[controller]\ntype = 'report_law'\nfriction_estimate_by_object = 3\n")
+    with pytest.raises(ConfigurationError, match="must be a table of object name"):
+        load_task("contour_wood").with_controller(f)
 
 
 def test_a_short_wood_run_with_the_report_law_says_so(tmp_path):

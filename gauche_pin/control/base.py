@@ -22,6 +22,7 @@ or key, a wrong type or an out-of-range value raises a
 from __future__ import annotations
 
 import abc
+import math
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -33,7 +34,8 @@ from ..geometry import Geometry
 from ..hardware.interface import Reading, Robot
 from .command import Command
 
-__all__ = ["CONTROLLERS", "Controller", "link_limits", "load_controller"]
+__all__ = ["CONTROLLERS", "PER_OBJECT_FRICTION", "Controller", "for_object", "link_limits",
+           "load_controller"]
 
 CONTROLLERS: dict[str, type[Controller]] = {}
 """Controller classes by registry name."""
@@ -163,6 +165,8 @@ def load_controller(path: str | Path, geometry: Geometry | None = None,
     if "controller" not in data:
         raise ConfigurationError("missing [controller] table", str(path), "controller")
     table = data["controller"]
+    if isinstance(table, dict):
+        table = for_object(table, None, str(path))
     if robot is not None:
         if not isinstance(table, dict):
             raise ConfigurationError("must be a table", str(path), "controller")
@@ -170,3 +174,44 @@ def load_controller(path: str | Path, geometry: Geometry | None = None,
                             "controller.")
         geometry = robot.geometry if geometry is None else geometry
     return controller_from_table(table, geometry, str(path))
+
+
+PER_OBJECT_FRICTION = "friction_estimate_by_object"
+"""A controller file's table of μ̂ per object (object name → μ̂, see
+:func:`for_object`)."""
+
+
+def for_object(table: dict[str, Any], handled: str | None, source: str | None = None
+               ) -> dict[str, Any]:
+    """A controller file's ``[controller]`` table for a run on the object
+    ``handled`` (a name of :data:`~gauche_pin.simulation.outline.OUTLINES`,
+    or None): its :data:`PER_OBJECT_FRICTION` table checked and removed, and
+    the entry of ``handled``, when it has one, as ``friction_estimate``. An
+    operator sets one μ̂ per run (§2.5) and knows which object is on the
+    platform.
+
+    Raises:
+        ConfigurationError: not a table, an unknown object, or a μ̂ that is
+            not a finite number ≥ 0, naming the key.
+    """
+    if PER_OBJECT_FRICTION not in table:
+        return table
+    from ..simulation.outline import OUTLINES  # the scene layer, only when a file has one
+
+    out = dict(table)
+    by_object = out.pop(PER_OBJECT_FRICTION)
+    key = f"controller.{PER_OBJECT_FRICTION}"
+    if not isinstance(by_object, dict):
+        raise ConfigurationError(f"must be a table of object name → μ̂, got {by_object!r}",
+                                 source, key)
+    for name, mu in by_object.items():
+        if name not in OUTLINES:
+            raise ConfigurationError(f"unknown object {name!r}; known: {', '.join(OUTLINES)}",
+                                     source, f"{key}.{name}")
+        if isinstance(mu, bool) or not isinstance(mu, int | float) \
+                or not math.isfinite(mu) or mu < 0.0:
+            raise ConfigurationError(f"μ̂ of {name} must be a finite number ≥ 0, got {mu!r}",
+                                     source, f"{key}.{name}")
+    if handled is not None and handled in by_object:
+        out["friction_estimate"] = float(by_object[handled])
+    return out

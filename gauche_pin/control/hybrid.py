@@ -245,7 +245,7 @@ class HybridForceController(QPController):
         self._streak_t = math.nan  # the sample time last counted
         self.since = 0.0
         self.origin = np.zeros(3)
-        self._anchor: np.ndarray | None = None  # where the travel window began
+        self._anchor: tuple[float, float, float] | None = None  # the travel window's start
         self._travel = np.zeros(3)
 
     def set_reference(self, pose: Any) -> None:
@@ -370,17 +370,24 @@ class HybridForceController(QPController):
         return self._streak >= self.params.confirm_cycles
 
     def _track_travel(self, position: np.ndarray) -> None:
-        """Measure the direction of travel in contact over TRAVEL_WINDOW."""
+        """Measure the direction of travel in contact over TRAVEL_WINDOW
+        (scalar arithmetic: it runs every contact cycle, where the same on
+        NumPy 3-vectors took 5.8 µs against 0.8 µs, timeit, this 2-core
+        machine under load)."""
+        x, y, z = position.tolist()
         if self._anchor is None:
-            self._anchor = position.copy()
+            self._anchor = (x, y, z)
             return
-        step = position - self._anchor
+        ax, ay, az = self._anchor
+        dx, dy, dz = x - ax, y - ay, z - az
         if self._planar:
-            step = step - float(step @ self.plane_normal) * self.plane_normal
-        length = float(np.linalg.norm(step))
+            nx, ny, nz = self._normal_tuple
+            d = dx * nx + dy * ny + dz * nz
+            dx, dy, dz = dx - d * nx, dy - d * ny, dz - d * nz
+        length = math.sqrt(dx * dx + dy * dy + dz * dz)
         if length >= TRAVEL_WINDOW:
-            self._travel = step / length
-            self._anchor = position.copy()
+            self._travel = np.array((dx / length, dy / length, dz / length))
+            self._anchor = (x, y, z)
 
     def _enter(self, mode: Mode, t: float | None = None, position: np.ndarray | None = None
                ) -> None:

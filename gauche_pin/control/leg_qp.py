@@ -102,7 +102,7 @@ class LimitParams(Params):
     actuator_limit: float | None = param(None, unit="N", gt=0.0)
     force_margin: float = param(0.95, gt=0.0, le=1.0)
     workspace: tuple[float, float, float, float, float, float] | None = param(None, unit="m")
-    latency: float = param(0.0, unit="s", ge=0.0, le=10.0)
+    latency: float = param(0.0, unit="s", ge=0.0, le=20.0)
     singularity_margin: float = param(0.0, ge=0.0)
     angular_weight: float = param(0.01, unit="m²", gt=0.0)
 

@@ -345,26 +345,39 @@ _FAULTY: dict[str, Any] = dict(
 
 HARDWARE_1989: dict[str, Any] = {
     "queue_bus": 50,
-    "queue_serial": 100,
+    "queue_serial": 150,
     "force_noise_moving": 1.0,
+    "damper_damping": 500.0,
 }
 """The emulator's values fitted to the 1989 hardware (knob names of
 :data:`gauche_pin.studies.hardware_1989.KNOBS`): the orders the controller
 stacks behind the bus-to-bus link and behind the serial link (one served per
 ``queue_service_period``, so a backlog of ``queue_bus`` × 20 ms and
-``queue_serial`` × 80 ms), and the gauges' extra noise while the jacks run
-[counts]. The fit recorded in ``docs/hardware_1989/`` set the stacks in
-three stages. On 50 mm episodes (``stage2_50mm/``) it moved them 100 → 150
-and 50 → 62 orders in stage 1, then 62 → 100 with the law's fitted μ̂ in
-stage 2 (3 s and 8 s of backlog). On whole contours those 3 s held the
-law's force loop in a relay oscillation between about 2.5 and 9.5 N, and it
-lost the wood past its first corner. Stage 3 (``fit.json``) fits whole
-contours and starts the bus at 50 orders (1 s of backlog): the loop still
-swings, by about ±1 N, and goes round. The bus's trials at 25 and 75 were
-worse (misfit 9.5 and 4.9 against 3.9), and so was the serial link's at 75.
-The noise is its starting value. Both depths are **inferred**: §2.3 says
-only that the velocity orders pile up and are "en général pas
-exécutée[s] immédiatement". The scene's fitted values are
+``queue_serial`` × 80 ms), the gauges' extra noise while the jacks run
+[counts], and the elastic dampers' damping [N·s/m]. The fit recorded in
+``docs/hardware_1989/`` set the stacks in four stages. On 50 mm episodes
+(``stage2_50mm/``) it moved them 100 → 150 and 50 → 62 orders in stage 1, then
+62 → 100 with the law's fitted μ̂ in stage 2 (3 s and 8 s of backlog). On
+whole contours those 3 s held the law's force loop in a relay oscillation
+between about 2.5 and 9.5 N, and it lost the wood past its first corner. Stage
+3 (``stage3/fit.json``) fits whole contours and starts the bus at 50 orders
+(1 s of backlog): the loop still swings, by about ±1 N, and goes round. The
+bus's trials at 25 and 75 were worse (misfit 9.5 and 4.9 against 3.9), and so
+was the serial link's at 75. Stage 4 deepened the serial stack 100 → 150
+orders (12 s of backlog): with the law's μ̂ of 0.8 on the coil, it takes the
+coil's serial contact force from 6.2 to 7.1 N (the report's 7.74 N), the
+serial/bus contrast of §2.5.1.1 (``docs/hardware_1989/fit.json``). It also
+damped the elastic dampers 100 → 500 N·s/m: with the legs within 8.5° of
+vertical, 100 N·s/m leaves the platform's lateral modes at about 2.4 % of
+critical (6 Hz), and released at a corner from its 5 N preload (about 1 mm on
+the 51 N/cm lateral stiffness, §4.2) the platform rang for seconds, the
+ringing read as forces of 1-5 N and traced as contour (with the law's
+8-reading mode change, the wood kept 47-54 % in 2.5-7.5 N on two seeds; 78 %
+with 500 N·s/m). 500 N·s/m is 12 % of critical laterally (and overdamps the
+stiff vertical mode, 370 rad/s): the report gives no damping, and
+"amortisseur" is its word. The noise is its starting value. The depths and the
+damping are **inferred**: §2.3 says only that the velocity orders pile up and
+are "en général pas exécutée[s] immédiatement". The scene's fitted values are
 :data:`gauche_pin.simulation.tooling.HARDWARE_1989_FIT`."""
 
 _SHARED_MEMORY: dict[str, Any] = dict(link_period=0.016, link_latency=0.004,
@@ -380,10 +393,12 @@ PRESETS: dict[str, EmulatorParams] = {
                                   **_FAULTY),
     "hardware_1989": EmulatorParams(
         name="hardware_1989", queue_capacity=HARDWARE_1989["queue_bus"],
-        force_noise_moving=HARDWARE_1989["force_noise_moving"], **_SHARED_MEMORY, **_FAULTY),
+        force_noise_moving=HARDWARE_1989["force_noise_moving"],
+        damper_damping=HARDWARE_1989["damper_damping"], **_SHARED_MEMORY, **_FAULTY),
     "hardware_1989_serial": EmulatorParams(
         name="hardware_1989_serial", queue_capacity=HARDWARE_1989["queue_serial"],
-        force_noise_moving=HARDWARE_1989["force_noise_moving"], **_SERIAL_LINK, **_FAULTY),
+        force_noise_moving=HARDWARE_1989["force_noise_moving"],
+        damper_damping=HARDWARE_1989["damper_damping"], **_SERIAL_LINK, **_FAULTY),
 }
 """The presets. ``ideal``: no fault (exact values, 10 ms link).
 ``shared_memory`` and ``serial_link``: every fault of §2.3-2.4 with the

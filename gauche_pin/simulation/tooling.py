@@ -97,7 +97,7 @@ stiffness [N/m], roughness [m], μ_s/μ, friction variation, chips [1/m],
 the coil's magnet pull [N]. The fit's first stage
 (``docs/hardware_1989/stage2_50mm/fit_stage1.json``) moved the tip (0.5 →
 0.3 mm) and the holder (20 → 30 N/mm). Its third, on whole contours
-(``docs/hardware_1989/fit.json``), moved the magnet's pull 1 → 0.5 N. The
+(``docs/hardware_1989/stage3/fit.json``), moved the magnet's pull 1 → 0.5 N. The
 other surface values are the fit's starting ones (no stage reached them; the
 sensitivity study, ``docs/hardware_1989/stage2_50mm/sensitivity.md``,
 measures what each would change on 50 mm episodes), each within the

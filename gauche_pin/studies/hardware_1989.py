@@ -22,8 +22,10 @@ setting of them, and measures how far the statistics land from the report's:
   value);
 * :func:`fit` -- a coordinate search over the knobs (each tried at its grid
   neighbours in turn, the better kept, until none improves or the budget is
-  spent), on shortened episodes, saved after every evaluation, resumable
-  from its record;
+  spent), saved after every evaluation, resumable from its record; a trial
+  runs again only the cases its knob acts on (:meth:`Case.moved_by`: a
+  coil-only knob, the two coil cases), the others keep their seeded
+  episodes' statistics;
 * :func:`validate` -- the fitted presets (``hardware_1989``,
   ``hardware_1989_serial``) with the report's law and the QP controller
   (as shipped, and with its holds retuned for the stack), the same seeds
@@ -50,11 +52,35 @@ whole contours their hardware lost the wood past its first corner, so the
 third stage fits whole contours (``--distance 0``).
 
 The record is ``docs/hardware_1989/``: the current fit (``fit.json``,
-``fit.md``, stage 3) and the report's law's validation on it
-(``validation.*``, a ``stats.json`` per case); ``stage2_50mm/`` holds the
-first two stages, their sensitivity study and their validation with the QP
+``fit.md``, stage 4) and the report's law's validation on it
+(``validation.*``, a ``stats.json`` per case); ``stage3/`` holds stage 3
+(whole contours, one seed) and its validation, ``stage2_50mm/`` the first
+two stages, their sensitivity study and their validation with the QP
 controllers. All are measurements on a 2-core VM, whose episodes are
 deterministic per seed there.
+
+**Stage 4** moves five knobs, chosen from what stage 3's validation missed
+and why, each measured on two seeds of the cases it acts on before the
+record (``docs/hardware_1989/stage4_trials.md`` has them):
+
+* the wood's recovery L 4 → 2 mm: its search circles round the corners
+  counted as contour out of band (51 % → 62 % in 2.5-7.5 N);
+* the elastic dampers' damping 100 → 500 N·s/m and the law's mode change on
+  8 readings instead of 2: released at a corner from its preload, the
+  platform rang laterally at 6 Hz, 2.4 % of critical, the ringing read as
+  1-5 N with no contact and traced as contour; a 2-reading law flipped
+  between contact and search and could circle beside the block for good
+  (one seed in two: 17 % in band). With both, the wood keeps 78 %;
+* the law's μ̂ on the coil 0.6 → 0.8: in steady contact the law holds
+  |F| = F_d·sqrt(1 + μ̂²), 5.83 N for 5 N at 0.6, and the coil's contact
+  forces were 16-24 % under the report's (at 1.0 its bus bands fell to 26 %);
+* the serial link's stack 100 → 150 orders, 12 s of backlog (the coil's
+  serial contact force 6.2 → 7.1 N at μ̂ 0.8).
+
+The misfit alone would not take the last (the spanner's deviations grow
+with it): stage 4 is aimed at the issue's criteria, not a search. The record
+is one evaluation of that setting on two seeds, and the validation of it on
+ten.
 """
 
 from __future__ import annotations
@@ -110,6 +136,7 @@ class Case:
         speed: V_d [m/s].
         targets: the report's statistics by :data:`STATISTICS` key (N, %;
             its "N²" are standard deviations in N).
+        object: the object followed (a knob's ``objects`` name).
     """
 
     label: str
@@ -118,6 +145,14 @@ class Case:
     setpoint: float
     speed: float
     targets: dict[str, float]
+    object: str
+
+    def moved_by(self, trial: dict[str, float], setting: dict[str, float]) -> bool:
+        """Whether a knob that ``trial`` changes from ``setting`` acts on
+        this case (else the case runs the same episodes under both)."""
+        return any(trial.get(k.name) != setting.get(k.name) and k.applies(self.object,
+                                                                        self.preset)
+                   for k in KNOBS)
 
 
 def _cases() -> tuple[Case, ...]:
@@ -128,7 +163,8 @@ def _cases() -> tuple[Case, ...]:
             if not any(k.startswith(("mean", "std")) for k in targets):
                 continue
             label = f"{_TASKS[obj].removeprefix('contour_')}_{run.link}"
-            out.append(Case(label, _TASKS[obj], run.link, run.setpoint, run.speed, targets))
+            out.append(Case(label, _TASKS[obj], run.link, run.setpoint, run.speed, targets,
+                            obj))
     return tuple(out)
 
 
@@ -183,11 +219,11 @@ KNOBS: tuple[Knob, ...] = (
          why="the orders the bus-to-bus link's controller stacks (§2.3: 'empilage des ordres "
              "de vitesse ... n'est en général pas exécutée immédiatement'), served one per "
              "20 ms: a backlog of 0.08-4 s; the report prints no depth (inferred)"),
-    Knob("queue_serial", "emulator", "queue_capacity", (4, 12, 25, 37, 50, 62, 75, 100), 4, 50,
-         links=("serial_link",),
+    Knob("queue_serial", "emulator", "queue_capacity",
+         (4, 12, 25, 37, 50, 62, 75, 100, 150, 200), 4, 50, links=("serial_link",),
          why="the same stacking behind the serial link, served one per 80 ms: a backlog of "
-             "0.3-8 s (a controller's limits take at most 10 s of latency); longer than the "
-             "bus's, as the report finds the serial link worse (inferred)"),
+             "0.3-16 s (a controller's limits take at most 20 s of latency); longer than "
+             "the bus's, as the report finds the serial link worse (inferred)"),
     Knob("r_tool", "task", "r_tool", (2e-4, 3e-4, 5e-4, 7e-4, 1e-3, 1.5e-3, 2e-3), 5e-4, 2e-3,
          why="the tip of a grinder's wheel or burr, 0.2-2 mm: below the platform's 1.6 mm "
              "deflection under the preload, contact is lost at convex corners (§2.5.1.1)"),
@@ -217,6 +253,21 @@ KNOBS: tuple[Knob, ...] = (
              "which it does not print; 0.15-0.8 spans the dry contacts of plastic, wood and "
              "steel. Above the true μ the correction removes more than the friction and "
              "the law presses above its set-point, more so behind a deep stack (inferred)"),
+    Knob("friction_estimate_coil", "controller", "friction_estimate", (0.6, 0.8, 1.0, 1.2),
+         None, 1.2, objects=("contactor_coil",),
+         why="the law's μ̂ on the coil alone (controllers/report_law.toml's "
+             "friction_estimate_by_object): one constant per run (§2.5), and the operator "
+             "knows that the coil's magnet 'augmente considérablement la friction'; "
+             "0.6-1.2 spans steel on a magnetised steel face. In steady contact the law "
+             "holds |F| = F_d·sqrt(1 + μ̂²), 5.83 N for 5 N at 0.6, 7.07 N at 1.0 "
+             "(inferred)"),
+    Knob("recovery_length_wood", "task", "recovery_length", (1e-3, 2e-3, 3e-3, 4e-3, 6e-3),
+         None, 6e-3, objects=("wooden_block",),
+         why="L of Fig. 2.14 on the wood, the operator's for that run, which the report "
+             "does not print: each search leg turns by θ = 0.5 rad, a search circle of "
+             "radius about L/θ, 2-12 mm, round a lost corner; the smaller, the less contour "
+             "is left unexplored (§2.5: 'une grande portion du contour risque d'être "
+             "inexplorée') and the more legs a distant contact takes"),
     Knob("lost_threshold", "controller", "lost_threshold", (0.5, 1.0, 1.5, 2.0), None, 2.0,
          why="the force under which the law calls the contact lost, which the report does "
              "not print: above the off-contact force the law reads while it moves, about "
@@ -226,6 +277,20 @@ KNOBS: tuple[Knob, ...] = (
     Knob("contact_threshold", "controller", "contact_threshold", (2.0, 2.5, 3.0),
          None, 3.0, why="the force over which the law calls the contact made again: above "
                         "the lost threshold (hysteresis), within half the 5 N set-point"),
+    Knob("damper_damping", "emulator", "damper_damping", (100.0, 200.0, 300.0, 500.0, 800.0),
+         100.0, 500.0,
+         why="the elastic dampers' viscous damping, which the report does not give (§4.2 "
+             "gives their 800 N/cm): proportional to the stiffness, 100 N·s/m damps the "
+             "platform's vertical mode (370 rad/s) at about 23 % of critical but its "
+             "lateral ones (39 rad/s, the legs near vertical) at 2.4 %; 800 N·s/m takes "
+             "those to 19 % (a rubber damper's loss with the joints' friction), within "
+             "the 1 ms physics step's stability limit (inferred)"),
+    Knob("confirm_cycles", "controller", "confirm_cycles", (2, 4, 8, 16), None, 16,
+         why="the fresh readings a threshold must be crossed on before the law changes its "
+             "mode, which the report does not print: 2-16 readings, 32-256 ms on the bus "
+             "(13 µm-0.1 mm of travel at V_d), against the ringing of a platform released "
+             "at a corner, whose forces of 1-5 N flip a 2-reading law between contact and "
+             "search every 50 ms (measured; inferred)"),
     Knob("force_noise_moving", "emulator", "force_noise_moving", (0.0, 1.0, 2.0, 3.0), 1.0,
          3.0, why="the switching drives' noise on the gauges while the jacks run (§2.3), "
                   "within §2.4.1's error table (at most 4 counts of total noise)"),
@@ -477,9 +542,15 @@ def fit(start: dict[str, float] | None = None, *, seeds: int = 2,
         if done is not None:
             return float(done["misfit"])
         t0 = time.perf_counter()
-        results = evaluate(trial, seeds=seeds, distance=distance, jobs=jobs)
+        # Only the cases a changed knob acts on run again: the others are the
+        # same seeded episodes as the current setting's (deterministic).
+        here = _made(history, setting)
+        cases = CASES if here is None else [c for c in CASES if c.moved_by(trial, setting)]
+        results = {**({} if here is None else here["results"]),
+                   **evaluate(trial, seeds=seeds, distance=distance, jobs=jobs, cases=cases)}
         m = misfit(results)
         history.append({"setting": dict(trial), "misfit": m, "results": results,
+                        "ran": [c.label for c in cases],
                         "wall_time_s": time.perf_counter() - t0})
         if progress is not None:
             changed = {k: v for k, v in trial.items() if v != setting.get(k)}

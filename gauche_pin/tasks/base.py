@@ -52,7 +52,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, Literal, Protocol
 from .._config import Params, build, load_toml, param
 from .._outputs import output_folder, record_run, run_folder
 from .._shipped import resolve, shipped
-from ..control.base import controller_from_table, link_limits
+from ..control.base import controller_from_table, for_object, link_limits
 from ..control.cycle import QPController
 from ..errors import ConfigurationError
 from ..geometry import Geometry
@@ -230,13 +230,21 @@ class Task(abc.ABC):
         stay. ``task.with_controller("report_law")`` runs the task with the
         report's own law (``controllers/report_law.toml``).
 
+        A controller file may give μ̂ per object, in a
+        ``[controller.friction_estimate_by_object]`` table
+        (:func:`~gauche_pin.control.base.for_object`): the entry of the
+        task's :attr:`handled_object`, when there is one, replaces
+        ``friction_estimate``, resolved once here; a later
+        :meth:`replace_controller` still overrides it.
+
         Args:
             controller: a controller file, or the name of a shipped one.
 
         Raises:
             MissingFileError: neither a file nor a shipped controller.
-            ConfigurationError: a malformed file, or a table the task
-                cannot run with (naming both files).
+            ConfigurationError: a malformed file, an unknown object or a bad
+                μ̂ in the per-object table, or a table the task cannot run
+                with (naming both files).
         """
         path = resolve(controller, "controller", "controller file",
                        "--controller NAME, with_controller(NAME)")
@@ -244,6 +252,7 @@ class Task(abc.ABC):
         table = data.get("controller")
         if not isinstance(table, dict):
             raise ConfigurationError("missing [controller] table", str(path), "controller")
+        table = for_object(table, self.handled_object, str(path))
         merged = {**self.controller_table, **table}
         limits = table.get("limits")
         if isinstance(limits, dict) and isinstance(self.controller_table.get("limits"), dict):
@@ -266,6 +275,14 @@ class Task(abc.ABC):
         task.controller_file = self.controller_file if controller_file is None \
             else controller_file
         return task
+
+    @property
+    def handled_object(self) -> str | None:
+        """The object the task handles (a name of
+        :data:`~gauche_pin.simulation.outline.OUTLINES`), against which a
+        controller file's per-object table is resolved; None here, the
+        contour task's ``object``."""
+        return None
 
     @property
     def name(self) -> str:

@@ -17,7 +17,6 @@ object's frame from the estimated pose, u = Rᵀ(tool − p).
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -34,8 +33,7 @@ from ..simulation.outline import OUTLINES
 from ..simulation.scene import ObjectScene, check_object
 from ..simulation.surface import Surface, SurfaceParams
 from ..simulation.tooling import Tooling, tooling
-from .base import TaskParams
-from .following import FollowingTask, tool_on_object
+from .following import FollowingParams, FollowingTask, tool_on_object
 from .hooks.linefit import LineFit
 from .log import RunLog
 from .post.report import ReportFigure, ReportRun, link_of
@@ -150,7 +148,7 @@ def report_figure_numbers(object_: str, link: str) -> dict[str, str]:
 
 
 @dataclasses.dataclass(frozen=True)
-class ContourParams(TaskParams):
+class ContourParams(FollowingParams):
     """The ``[task]`` keys of a contour-following run (SI units).
 
     Attributes:
@@ -165,8 +163,6 @@ class ContourParams(TaskParams):
         close_contour: stop once round, when the tool comes back within
             ``closure_tolerance`` of where contact began ("contour closed").
         closure_tolerance: that distance [m].
-        recovery_angle: θ of Figs 2.13-2.14 [rad].
-        recovery_length: L of Fig. 2.14 [m].
         line_fit: use the line-fit strategy of §2.5.
         line_fit_tolerance: distance to the fitted line under which its
             normal is used [m].
@@ -177,13 +173,6 @@ class ContourParams(TaskParams):
         holder_damping, holder_lateral_stiffness, holder_lateral_damping:
             the rest of the holder (see
             :class:`~gauche_pin.simulation.scene.ObjectScene`).
-        statistics_threshold: the force [N] over which a sample counts as
-            contact in the run's statistics (§2.5.1.2: the points without
-            contact are removed "par un simple seuillage"). It is the
-            analysis's, not the controller's: the same for every controller,
-            so that the report's law, whose own thresholds sit above the
-            force it reads off contact, and the QP controller are measured
-            alike.
         surface: the object's imperfections, TOML table ``[task.surface]``
             (:class:`~gauche_pin.simulation.surface.SurfaceParams`); its
             ``seed`` defaults to the run's.
@@ -195,8 +184,10 @@ class ContourParams(TaskParams):
         :meth:`tooling` resolves them. A ``[task.surface]`` table replaces
         the preset's surface as a whole.
 
-    And those of :class:`~gauche_pin.tasks.base.TaskParams` (name,
-    preset, seed, max_time, calibration).
+    And those of :class:`~gauche_pin.tasks.following.FollowingParams` (the
+    search of Figs 2.13-2.14, the statistics' contact threshold) and of
+    :class:`~gauche_pin.tasks.base.TaskParams` (name, preset, seed,
+    max_time, calibration).
     """
 
     object: str = "wooden_block"
@@ -205,8 +196,6 @@ class ContourParams(TaskParams):
     stop_distance: float = param(0.2, unit="m", gt=0.0, le=10.0)
     close_contour: bool = False
     closure_tolerance: float = param(1e-3, unit="m", gt=0.0, le=0.01)
-    recovery_angle: float = param(0.5, unit="rad", gt=0.0, lt=math.pi)
-    recovery_length: float = param(0.004, unit="m", gt=0.0, le=0.05)
     line_fit: bool = False
     line_fit_tolerance: float = param(3e-4, unit="m", gt=0.0, le=0.01)
     line_fit_points: int = param(25, ge=3)
@@ -215,7 +204,6 @@ class ContourParams(TaskParams):
     holder_damping: float | None = param(None, unit="N·s/m", ge=0.0, le=1e4)
     holder_lateral_stiffness: float | None = param(None, unit="N/m", ge=1e2, le=1e7)
     holder_lateral_damping: float | None = param(None, unit="N·s/m", ge=0.0, le=1e4)
-    statistics_threshold: float = param(1.0, unit="N", gt=0.0, le=100.0)
     surface: SurfaceParams | None = None
 
     def tooling(self) -> Tooling:
@@ -265,6 +253,11 @@ class ContourTask(FollowingTask):
 
     kind = "contour"
     Params = ContourParams
+
+    @property
+    def handled_object(self) -> str | None:
+        """The object followed (``[task]`` ``object``)."""
+        return str(self.params.object)
 
     def scene(self, geometry: Geometry) -> ObjectScene:
         """The object on the platform and the tool fixed at the start point of

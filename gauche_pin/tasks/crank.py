@@ -31,15 +31,15 @@ from ..errors import ConfigurationError
 from ..geometry import Geometry
 from ..hardware.interface import Robot
 from ..simulation.scene import CrankScene
-from .base import TaskParams, TaskResult
-from .following import FollowingTask
+from .base import TaskResult
+from .following import FollowingParams, FollowingTask
 from .log import RunLog
 
 __all__ = ["CrankParams", "CrankTask"]
 
 
 @dataclasses.dataclass(frozen=True)
-class CrankParams(TaskParams):
+class CrankParams(FollowingParams):
     """The ``[task]`` keys of a crank run (SI units).
 
     Attributes:
@@ -50,18 +50,15 @@ class CrankParams(TaskParams):
         stiffness: stiffness holding the handle on its circle [N/m].
         stop_distance: path length of the handle to follow [m] (2π·r for a
             whole turn).
-        recovery_angle, recovery_length: the lost-contact search
-            (Figs 2.13-2.14) [rad], [m].
 
-    And those of :class:`~gauche_pin.tasks.base.TaskParams`.
+    And those of :class:`~gauche_pin.tasks.following.FollowingParams` (the
+    search of Figs 2.13-2.14 and the statistics' contact threshold).
     """
 
     centre: tuple[float, float] = param((0.0, 0.03), unit="m")
     friction_torque: float = param(0.02, unit="N·m", ge=0.0, le=1.0)
     stiffness: float = param(1e5, unit="N/m", ge=1e3, le=1e7)
     stop_distance: float = param(0.19, unit="m", gt=0.0, le=2.0)
-    recovery_angle: float = param(0.5, unit="rad", gt=0.0, lt=math.pi)
-    recovery_length: float = param(0.004, unit="m", gt=0.0, le=0.05)
 
     def check(self) -> None:
         super().check()

@@ -17,6 +17,7 @@ those columns are NaN.
 from __future__ import annotations
 
 import abc
+import dataclasses
 import json
 import math
 from collections.abc import Callable
@@ -26,16 +27,18 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from .._config import param
 from ..control import HybridForceController, Mode, Status
 from ..errors import ConfigurationError, ContactNotFoundError
 from ..hardware.interface import Robot
 from ..hardware.truth import SupportsTruth
-from .base import Progress, Task, TaskResult, wall_clock
+from .base import Progress, Task, TaskParams, TaskResult, wall_clock
 from .hooks.recovery import ContactRecovery
 from .log import CONTOUR_COLUMNS, MODE_CODES, RunLog
 from .post.report import ReportRun
 
-__all__ = ["CLOSURE_LEAVE", "TRACE_STEP", "FollowingTask", "follow", "tool_on_object"]
+__all__ = ["CLOSURE_LEAVE", "TRACE_STEP", "FollowingParams", "FollowingTask", "follow",
+           "tool_on_object"]
 
 TRACE_STEP = 5e-4
 """Spacing of the polyline that measures the path length followed [m]."""
@@ -45,13 +48,36 @@ CLOSURE_LEAVE = 10.0
 where contact began, then come back within one (see :func:`follow`)."""
 
 
+@dataclasses.dataclass(frozen=True)
+class FollowingParams(TaskParams):
+    """The ``[task]`` keys every following task has (SI units).
+
+    Attributes:
+        recovery_angle: θ of Figs 2.13-2.14 [rad], the turn of each search leg.
+        recovery_length: L of Fig. 2.14 [m], the longest search leg.
+        statistics_threshold: the force [N] over which a sample counts as
+            contact in the run's statistics (§2.5.1.2: the points without
+            contact are removed "par un simple seuillage"). It is the
+            analysis's, not the controller's: the same for every controller,
+            so that the report's law, whose own thresholds sit above the
+            force it reads off contact, and the QP controller are measured
+            alike.
+
+    And those of :class:`~gauche_pin.tasks.base.TaskParams`.
+    """
+
+    recovery_angle: float = param(0.5, unit="rad", gt=0.0, lt=math.pi)
+    recovery_length: float = param(0.004, unit="m", gt=0.0, le=0.05)
+    statistics_threshold: float = param(1.0, unit="N", gt=0.0, le=100.0)
+
+
 class FollowingTask(Task):
     """A task run by :func:`follow` (see the module docstring).
 
     Subclasses implement :meth:`scene` and :meth:`traced_point`, and may
     extend :meth:`configure`, :meth:`metadata`, :meth:`statistics`,
-    :meth:`figures` and :meth:`details`. Their ``Params`` have
-    ``stop_distance``, ``recovery_angle`` and ``recovery_length``.
+    :meth:`figures` and :meth:`details`. Their ``Params`` are
+    :class:`FollowingParams` with a ``stop_distance``.
     """
 
     draw_trace: bool = True
@@ -93,7 +119,7 @@ class FollowingTask(Task):
             "task": self.kind, "name": self.name, "robot": robot.describe(),
             "controller": controller.kind, "controller_file": self.controller_file,
             "force_setpoint": c.force_setpoint, "speed": c.speed,
-            "contact_threshold": getattr(p, "statistics_threshold", c.contact_threshold),
+            "contact_threshold": p.statistics_threshold,
             "link_period": robot.link_period,
             "duration": duration,
             "wall_time": wall, "stop": stop, "source": self.source,

@@ -177,8 +177,8 @@ TRAVEL_WINDOW = 3e-3
 measured, block by block (the last complete block counts): above the pose
 jitter (tens of µm) and above the wander of a law at a corner behind a deep
 order stack (3 s of backlog at 0.4 mm/s is 1.2 mm; measured on the fitted
-``hardware_1989``, where a 1 mm window sent the search the wrong way), below
-a contour's straight parts (tens of mm) and the recovery's L of 4 mm."""
+``hardware_1989``, where a 1 mm window sent the search the wrong way), and
+below a contour's straight parts (tens of mm)."""
 
 
 def push_along_last_normal(state: ContactState, speed: float) -> np.ndarray:

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gauche_pin.errors import ConfigurationError, OutputPathError
+from gauche_pin.errors import ConfigurationError, MissingFileError, OutputPathError
 from gauche_pin.families import main_gauche
 from gauche_pin.hardware.actuators import OrderPipeline
 from gauche_pin.hardware.params import HARDWARE_1989, PRESETS, EmulatorParams, preset
@@ -147,6 +147,37 @@ def test_a_validation_refuses_a_folder_with_results_before_running(tmp_path):
     (tmp_path / "earlier.json").write_text("{}")
     with pytest.raises(OutputPathError, match="already holds 1 entry"):
         fit.validate(tmp_path, seeds=1)
+
+
+def test_a_validation_takes_the_batches_an_earlier_one_ran_without_running_them(
+        tmp_path, monkeypatch):
+    def no_episodes(tasks, seeds, jobs):
+        raise AssertionError(f"ran {sorted(tasks)}")
+
+    monkeypatch.setattr(fit, "_episodes", no_episodes)
+    study = fit.validate(tmp_path / "again", seeds=10, controllers=["report_law"],
+                         resume=[RECORD / "validation.json"])
+    earlier = _validation()
+    for case in fit.CASES:
+        assert study["cases"][case.label] == earlier["cases"][case.label]
+        copied = tmp_path / "again" / case.label / "report_law" / "stats.json"
+        assert copied.read_bytes() == (RECORD / case.label / "report_law"
+                                       / "stats.json").read_bytes()
+    assert len(study["reused"]) == len(fit.CASES) and study["jobs"] is None
+    assert (tmp_path / "again" / "validation.md").read_text() == fit.validation_table(study)
+    # only the missing batches run: here a controller the record does not hold
+    ran = []
+    monkeypatch.setattr(fit, "_episodes", lambda tasks, seeds, jobs: ran.extend(tasks) or {})
+    with pytest.raises(KeyError):  # the fake pool returns no batch for them
+        fit.validate(tmp_path / "more", seeds=10, resume=[RECORD / "validation.json"],
+                     controllers=["report_law", "hybrid_force"])
+    assert sorted(ran) == sorted((c.label, "hybrid_force") for c in fit.CASES)
+    with pytest.raises(ConfigurationError, match="ran 10 seeds"):
+        fit.validate(tmp_path / "other", seeds=2, resume=[RECORD / "validation.json"])
+    (tmp_path / "lone").mkdir()
+    (tmp_path / "lone" / "validation.json").write_text(json.dumps(earlier))
+    with pytest.raises(MissingFileError, match=r"stats\.json"):
+        fit.validate(tmp_path / "lost", seeds=10, resume=[tmp_path / "lone" / "validation.json"])
 
 
 RECORD = ROOT / "docs" / "hardware_1989"
@@ -307,3 +338,41 @@ def test_the_stage_2_whole_contour_record_shows_why_stage_3_fits_whole_contours(
     bands = batch["median_and_spread"]["bands"]
     (wide,) = [b["percent"]["median"] for b in bands if (b["low_N"], b["high_N"]) == (2.5, 7.5)]
     assert wide < 30.0
+
+
+def test_the_cli_runs_on_a_fitted_preset_the_validations_episodes():
+    """``gauche-pin run controllers/contour_wood.toml --preset hardware_1989
+    --controller report_law`` must run the validation's wood episodes: the
+    same start (moved for the 0.3 mm tip), emulator, scene and law."""
+    from gauche_pin.cli import _parser
+    from gauche_pin.cli.runs import task_of
+
+    case = next(c for c in fit.CASES if c.label == "wood_shared_memory")
+    args = _parser().parse_args(["run", str(ROOT / "controllers/contour_wood.toml"),
+                                 "--preset", "hardware_1989", "--controller", "report_law",
+                                 "--seeds", "10"])
+    cli, shipped = task_of(args), fit.fitted_task(case)
+    assert cli.params == shipped.params
+    assert cli.emulator_params == shipped.emulator_params
+    assert cli.controller_table == shipped.controller_table
+    # the tip's clearance at the start is the task's own 0.5 mm, not 2.2 mm
+    own = load_task("contour_wood")
+    outline_gap = -0.020 - np.array([own.params.start[1], cli.params.start[1]])
+    assert outline_gap - np.array([own.params.tooling().r_tool, cli.params.tooling().r_tool]) \
+        == pytest.approx([5e-4, 5e-4], abs=1e-15)
+    assert cli.params.start == (0.0, -0.0208)
+
+
+def test_a_start_keeps_its_clearance_along_the_nearest_normal_for_any_tip():
+    """Beside a corner the start moves along the radial normal: the tip's
+    clearance (distance to the outline minus its radius) is unchanged."""
+    from gauche_pin.simulation.outline import OUTLINES
+
+    task = load_task("contour_wood").replace(start=(0.033, -0.023))  # past the corner
+    outline = OUTLINES["wooden_block"]()
+    before = outline.closest(np.array(task.params.start)).distance - 2e-3
+    for r in (3e-4, 1e-3, 3e-3):
+        moved = np.array(task.start_for_tip(r))
+        assert outline.closest(moved).distance - r == pytest.approx(before, abs=1e-15)
+        assert outline.closest(moved).vertex >= 0  # still facing the corner
+    assert task.start_for_tip(2e-3) == task.params.start

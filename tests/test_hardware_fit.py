@@ -130,7 +130,8 @@ def test_the_sensitivity_table_shows_each_knobs_change_from_the_base():
 
 def test_the_sensitivity_study_moves_each_given_knob_one_grid_step(monkeypatch):
     monkeypatch.setattr(fit, "evaluate", lambda setting, **kw: {
-        c.label: {k: float(setting["queue_bus"]) for k in fit.STATISTICS} for c in fit.CASES})
+        c.label: {k: float(setting["queue_bus"]) for k in fit.STATISTICS}
+        for c in kw.get("cases", fit.CASES)})
     base = {**fit.base_setting(), "queue_bus": 200, "r_tool": 3e-4, "friction_estimate": 0.6,
             "lost_threshold": 2.0, "contact_threshold": 2.5, "friction_estimate_coil": 1.2,
             "recovery_length_wood": 4e-3, "confirm_cycles": 8}
@@ -144,10 +145,17 @@ def test_the_sensitivity_study_moves_each_given_knob_one_grid_step(monkeypatch):
     assert rows["confirm_cycles"]["value"] == 16 and rows["damper_damping"]["value"] == 200.0
     assert set(rows) == {"base"} | {k.name for k in fit.KNOBS}
     assert rows["queue_bus"]["results"]["wood_shared_memory"]["mean_all"] == 150.0
+    # a trial runs only the cases its knob acts on; the others are the base's
+    assert rows["base"]["ran"] == [c.label for c in fit.CASES]
+    assert rows["queue_bus"]["ran"] == ["coil_shared_memory", "wood_shared_memory"]
+    assert rows["queue_bus"]["results"]["coil_serial_link"]["mean_all"] == 200.0
+    assert rows["magnet_force"]["ran"] == ["coil_serial_link", "coil_shared_memory"]
+    assert rows["recovery_length_wood"]["ran"] == ["wood_shared_memory"]
+    assert set(rows["r_tool"]["ran"]) == {c.label for c in fit.CASES}
     assert rows["r_tool"]["results"] == rows["base"]["results"]
     ran = []
     monkeypatch.setattr(fit, "evaluate", lambda setting, **kw: ran.append(setting) or {
-        c.label: {k: 0.0 for k in fit.STATISTICS} for c in fit.CASES})
+        c.label: {k: 0.0 for k in fit.STATISTICS} for c in kw.get("cases", fit.CASES)})
     record = {"seeds": 1, "distance": 0.08,
               "history": [{"setting": base, "results": rows["base"]["results"]}]}
     again = fit.sensitivity(base, seeds=1, resume=record)["rows"]

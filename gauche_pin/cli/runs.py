@@ -56,13 +56,16 @@ def _remote(args: argparse.Namespace) -> Any:
     return RemoteRobot(args.robot, token=_token(args))
 
 
-def _cmd_run(args: argparse.Namespace) -> int:
+def task_of(args: argparse.Namespace) -> Any:
+    """The task ``gauche-pin run`` runs: the file or shipped name
+    ``args.task`` with the ``--preset``, ``--seed``, ``--distance``,
+    ``--max-time`` and ``--controller`` overrides (validated)."""
     from ..tasks import load_task
 
     task = load_task(args.task)  # a file, or a shipped task's name
+    if args.preset is not None:  # the same experiment on it (a contour keeps its clearance)
+        task = task.on_preset(args.preset)
     changes: dict[str, Any] = {}
-    if args.preset is not None:
-        changes["preset"] = args.preset
     if args.seed is not None:
         changes["seed"] = args.seed
     if args.distance is not None:
@@ -73,6 +76,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         task = task.replace(**changes)
     if args.controller is not None:
         task = task.with_controller(args.controller)
+    return task
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    task = task_of(args)
     _check_viewer_options(args)
     if args.overwrite and args.out is None:
         raise ConfigurationError("--overwrite goes with --out DIR (without --out, every run "

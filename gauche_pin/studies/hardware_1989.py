@@ -30,7 +30,10 @@ setting of them, and measures how far the statistics land from the report's:
   ``hardware_1989_serial``) with the report's law and the QP controller
   (as shipped, and with its holds retuned for the stack), the same seeds
   for each, each batch's ``stats.json`` and a table of the medians and
-  ranges beside the report's values.
+  ranges beside the report's values; it takes the batches an earlier
+  validation ran (``--resume``) instead of running them again.
+
+:func:`sensitivity` too runs only the cases each trial's knob acts on.
 
 The command line writes each study's JSON and a Markdown table::
 
@@ -39,6 +42,8 @@ The command line writes each study's JSON and a Markdown table::
         --setting @START.json --out DIR          # stage 3: whole contours
     python -m gauche_pin.studies.hardware_1989 validate --seeds 10 --distance 0 \
         --controllers report_law --out DIR2
+    python -m gauche_pin.studies.hardware_1989 validate --seeds 10 --distance 0 \
+        --resume DIR2/validation.json --out DIR4  # runs only the QP controllers
     python -m gauche_pin.studies.hardware_1989 sensitivity --seeds 1 --distance 0.05 \
         --resume FIT.json --out DIR3              # around a fit's best setting
 
@@ -90,6 +95,7 @@ import dataclasses
 import json
 import math
 import os
+import shutil
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -102,7 +108,7 @@ from ..simulation.tooling import FITTED_PRESETS, HARDWARE_1989_MAGNET_EDGES
 from ..tasks import load_task
 from ..tasks.base import Task
 from ..tasks.batch import BatchResult, Episode, run_episodes
-from ..tasks.contour import REPORT_FIGURES
+from ..tasks.contour import REPORT_FIGURES, ContourTask
 
 __all__ = ["CASES", "KNOBS", "Case", "Knob", "case_task", "evaluate", "fit", "misfit",
            "sensitivity"]
@@ -335,7 +341,7 @@ def case_task(case: Case, setting: dict[str, float], *, distance: float | None =
     if surface.get("magnet_force", 0.0) > 0.0:
         surface["magnet_edges"] = HARDWARE_1989_MAGNET_EDGES[obj]
     if "r_tool" in changes:
-        changes["start"] = _start_for_tip(task, changes["r_tool"])
+        changes["start"] = _contour(task).start_for_tip(changes["r_tool"])
     if surface:
         changes["surface"] = dataclasses.replace(task.params.tooling().surface, **surface)
     if distance is not None:
@@ -348,13 +354,12 @@ def case_task(case: Case, setting: dict[str, float], *, distance: float | None =
     return task.replace_controller(force_setpoint=case.setpoint, speed=case.speed, **law)
 
 
-def _start_for_tip(task: Task, r_tool: float) -> tuple[float, float]:
-    """The task's start moved along v so that a tip of radius ``r_tool`` [m]
-    starts as far from the object as the task's own tip does (the shipped
-    starts are below or above the object, 0.5 mm off for their 2 mm tip)."""
-    u, v = task.params.start
-    old = task.params.tooling().r_tool
-    return (u, v + (old - r_tool) * (1.0 if v < 0 else -1.0))
+def _contour(task: Task) -> ContourTask:
+    """``task``, a contour task (every case's is)."""
+    if not isinstance(task, ContourTask):
+        raise ConfigurationError(f"a case's task must be a contour task, got {task.kind!r}",
+                                 key="task")
+    return task
 
 
 def _spread_of(agg: dict[str, Any], key: str) -> dict[str, Any] | None:
@@ -471,10 +476,12 @@ def sensitivity(base: dict[str, float] | None = None, *, seeds: int = 2,
     """One at a time: every statistic at the base setting and with each knob
     the base gives moved (``moves``: ``"step"``, one grid step up, down at
     the grid's top; ``"high"``, to its ``high`` value), and the misfit of
-    each. Every trial runs the same seeds. ``resume`` is an earlier study's
-    record (a fit's, of the same seeds and distance): a trial with one of
-    its evaluations' settings takes its results instead of running again
-    (marked ``reused``)."""
+    each. Every trial runs the same seeds, and only the cases its knob acts
+    on (:meth:`Case.moved_by`; listed in its row's ``ran``): the others are
+    the base's seeded episodes, whose results it takes. ``resume`` is an
+    earlier study's record (a fit's, of the same seeds and distance): a
+    trial with one of its evaluations' settings takes its results instead
+    of running again (marked ``reused``)."""
     if moves not in ("step", "high"):
         raise ConfigurationError(f"moves must be 'step' or 'high', got {moves!r}", key="moves")
     setting = base_setting() if base is None else dict(base)
@@ -488,10 +495,17 @@ def sensitivity(base: dict[str, float] | None = None, *, seeds: int = 2,
             trial[name] = value
         t0 = time.perf_counter()
         done = _made(known, trial)
-        results = (evaluate(trial, seeds=seeds, distance=distance, jobs=jobs) if done is None
-                   else done["results"])
+        cases = list(CASES) if value is None else [c for c in CASES
+                                                   if c.moved_by(trial, setting)]
+        if done is not None:
+            results, cases = done["results"], []
+        else:
+            results = {**({} if value is None else rows["base"]["results"]),
+                       **evaluate(trial, seeds=seeds, distance=distance, jobs=jobs,
+                                  cases=cases)}
         rows[name] = {"value": value, "from": setting.get(name) if value is not None else None,
                       "results": results, "misfit": misfit(results),
+                      "ran": [c.label for c in cases],
                       "wall_time_s": time.perf_counter() - t0, "reused": done is not None}
         if progress is not None:
             progress(f"{name} = {value}: misfit {rows[name]['misfit']:.3f} "
@@ -586,10 +600,7 @@ def fitted_task(case: Case, controller: str = "report_law", *,
     V_d, run by ``controller`` (``"hybrid_force"``: the task's own QP
     controller), once round or for ``distance`` [m] of contour."""
     preset = next(f for f, link in FITTED_PRESETS.items() if link == case.preset)
-    task = load_task(case.task)
-    fitted = task.replace(preset=preset)
-    task = task.replace(preset=preset,
-                        start=_start_for_tip(task, fitted.params.tooling().r_tool))
+    task = load_task(case.task).on_preset(preset)  # as gauche-pin run --preset does
     if distance is not None:
         task = task.replace(close_contour=False, stop_distance=distance)
     if controller != "hybrid_force":
@@ -605,19 +616,52 @@ retuned for the stack (``controllers/hybrid_force_deep_stack.toml``)."""
 
 def validate(out: str | Path, *, seeds: int = 10, distance: float | None = None,
              jobs: int | None = None, controllers: Sequence[str] = VALIDATION_CONTROLLERS,
-             cases: Sequence[Case] = CASES) -> dict[str, Any]:
+             cases: Sequence[Case] = CASES, resume: Sequence[str | Path] = ()
+             ) -> dict[str, Any]:
     """Every case on its fitted preset, ``seeds`` episodes (seeds 0 to
     seeds − 1, the same for every controller) per controller, once round or
     for ``distance`` [m]: each batch's ``stats.json`` (its preset, seeds,
     every episode's statistics and their median and spread) in
     ``out/<case>/<controller>/``, and ``validation.json`` and
     ``validation.md``: the medians and ranges beside the report's values.
-    ``out`` must be new or empty (checked before any episode)."""
+    ``out`` must be new or empty (checked before any episode).
+
+    ``resume`` names earlier validations' ``validation.json`` (of the same
+    seeds and distance, their batches' ``stats.json`` beside them): a case
+    and controller one of them ran is taken from it (its ``stats.json``
+    copied; the record names it under ``reused``), not run again. The
+    episodes are seeded, so that is the batch this code would run, as long
+    as the emulator and the controllers are unchanged since.
+
+    Raises:
+        ConfigurationError: a resumed record of other seeds, distance or preset.
+        MissingFileError: a resumed record, or one of its ``stats.json``, is missing.
+    """
     folder = output_folder(out)
     tasks = {(case.label, name): fitted_task(case, name, distance=distance)
              for case in cases for name in controllers}
+    reused: dict[tuple[str, str], tuple[dict[str, Any], Path]] = {}
+    for path in resume:
+        record = _record(str(path), "cases")
+        if record.get("seeds") != seeds or record.get("distance") != distance:
+            raise ConfigurationError(
+                f"{path} ran {record.get('seeds')} seeds over distance "
+                f"{record.get('distance')}, not {seeds} over {distance}", key="resume")
+        for label, row in record.get("cases", {}).items():
+            for name, done in row.get("controllers", {}).items():
+                if (label, name) not in tasks or (label, name) in reused:
+                    continue
+                if done["preset"] != tasks[label, name].params.preset:
+                    raise ConfigurationError(
+                        f"{path} ran {label} on {done['preset']!r}, not on the fitted "
+                        f"{tasks[label, name].params.preset!r}", key="resume")
+                stats = Path(path).parent / label / name / "stats.json"
+                if not stats.is_file():
+                    raise MissingFileError(str(stats), "resumed batch's stats.json")
+                reused[label, name] = (done, stats)
     t0 = time.perf_counter()
-    batches = _episodes(tasks, seeds, jobs)
+    todo = {key: task for key, task in tasks.items() if key not in reused}
+    batches = _episodes(todo, seeds, jobs) if todo else {}
     rows: dict[str, Any] = {c.label: {"targets": c.targets, "controllers": {}} for c in cases}
     for (label, name), batch in batches.items():
         where = folder / label / name
@@ -628,8 +672,18 @@ def validate(out: str | Path, *, seeds: int = 10, distance: float | None = None,
         rows[label]["controllers"][name] = {
             "preset": tasks[label, name].params.preset, "seeds": list(batch.seeds),
             "median": _statistics(agg), "range": _ranges(agg), "stops": batch.stops()}
+    for (label, name), (done, stats) in reused.items():
+        where = folder / label / name
+        where.mkdir(parents=True)
+        shutil.copyfile(stats, where / "stats.json")
+        rows[label]["controllers"][name] = done
+    for row in rows.values():  # in the order of ``controllers``
+        row["controllers"] = {n: row["controllers"][n] for n in controllers}
     study = {"seeds": seeds, "distance": distance, "controllers": list(controllers),
-             "wall_time_s": time.perf_counter() - t0, "jobs": next(iter(batches.values())).jobs,
+             "wall_time_s": time.perf_counter() - t0,
+             "jobs": next(iter(batches.values())).jobs if batches else None,
+             "reused": sorted({f"{label}/{name}: {stats.parent.parent.parent}"
+                               for (label, name), (_, stats) in reused.items()}),
              "cases": rows}
     (folder / "validation.json").write_text(json.dumps(study, indent=2) + "\n",
                                             encoding="utf-8")
@@ -721,15 +775,19 @@ def _fmt(x: float | None) -> str:
     return "n/a" if x is None else f"{x:.2f}"
 
 
-def _record(path: str) -> dict[str, Any]:
-    """A study's JSON record (a ``fit.json``), checked to hold a setting."""
+def _record(path: str, holds: str = "setting") -> dict[str, Any]:
+    """A study's JSON record, checked to hold the object ``holds`` (a
+    ``fit.json``'s ``setting``, a ``validation.json``'s ``cases``)."""
     file = Path(path)
     if not file.is_file():
         raise MissingFileError(str(file), "study record")
-    record = json.loads(file.read_text(encoding="utf-8"))
-    if not isinstance(record, dict) or not isinstance(record.get("setting"), dict):
-        raise ConfigurationError("not a study record with a 'setting' object", source=str(file),
-                                 key="setting")
+    try:
+        record = json.loads(file.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise ConfigurationError(f"not JSON: {exc}", source=str(file)) from exc
+    if not isinstance(record, dict) or not isinstance(record.get(holds), dict):
+        raise ConfigurationError(f"not a study record with a {holds!r} object",
+                                 source=str(file), key=holds)
     return record
 
 
@@ -750,7 +808,9 @@ def main(argv: list[str] | None = None) -> int:
                                               "(default report_law, hybrid_force, "
                                               "hybrid_force_deep_stack)")
     parser.add_argument("--resume", help="fit: an earlier fit's fit.json to continue; "
-                                         "sensitivity: a fit.json whose evaluations to reuse")
+                                         "sensitivity: a fit.json whose evaluations to reuse; "
+                                         "validate: earlier validation.json files, "
+                                         "comma-separated, whose batches to reuse")
     parser.add_argument("--knobs", help="fit: the knobs to move, comma-separated, in order "
                                         "(default all)")
     parser.add_argument("--out", required=True, help="a new or empty folder")
@@ -760,7 +820,8 @@ def main(argv: list[str] | None = None) -> int:
             validate(args.out, seeds=args.seeds, jobs=args.jobs,
                      distance=None if args.distance == 0 else args.distance,
                      controllers=(VALIDATION_CONTROLLERS if args.controllers is None
-                                  else args.controllers.split(",")))
+                                  else args.controllers.split(",")),
+                     resume=() if args.resume is None else args.resume.split(","))
             print(f"wrote {args.out}/validation.md", file=sys.stderr)
             return 0
         out = output_folder(args.out)

@@ -203,6 +203,16 @@ class Task(abc.ABC):
         """The same task with some ``[task]`` keys changed (validated)."""
         return self._rebuilt(params=build(self.params, changes, self.source, "task."))
 
+    def on_preset(self, preset: str) -> Task:
+        """The same experiment on another emulator preset (``[task]``
+        ``preset``; validated). Here the preset alone changes; a task whose
+        set-up depends on the preset's hardware keeps that set-up (the
+        contour task keeps its tool's clearance from the object when the
+        preset's tip is another size: :meth:`ContourTask.on_preset
+        <gauche_pin.tasks.contour.ContourTask.on_preset>`). ``gauche-pin run
+        --preset`` runs this."""
+        return self.replace(preset=preset)
+
     def replace_controller(self, **keys: Any) -> Task:
         """The same task with some ``[controller]`` keys changed (validated
         with the task's link), e.g. ``replace_controller(force_setpoint=4.5,

@@ -33,6 +33,7 @@ from ..simulation.outline import OUTLINES
 from ..simulation.scene import ObjectScene, check_object
 from ..simulation.surface import Surface, SurfaceParams
 from ..simulation.tooling import Tooling, tooling
+from .base import Task
 from .following import FollowingParams, FollowingTask, tool_on_object
 from .hooks.linefit import LineFit
 from .log import RunLog
@@ -258,6 +259,38 @@ class ContourTask(FollowingTask):
     def handled_object(self) -> str | None:
         """The object followed (``[task]`` ``object``)."""
         return str(self.params.object)
+
+    def on_preset(self, preset: str) -> Task:
+        """The same experiment on ``preset``: when its tool's tip has another
+        radius, the start moves along the object's normal so that the tip
+        starts as far from the object as it did (the shipped starts are
+        0.5 mm off a face; a start kept in place would leave a 0.3 mm tip
+        2.2 mm off, and the search would run 1.7 mm longer).
+
+        Raises:
+            ConfigurationError: an unknown preset, or one whose tip does not
+                fit outside the object at the moved start.
+        """
+        moved = self.replace(preset=preset)
+        r_tool = moved.params.tooling().r_tool
+        return moved.replace(start=self.start_for_tip(r_tool))
+
+    def start_for_tip(self, r_tool: float) -> tuple[float, float]:
+        """The start (u, v) [m] at which a tip of radius ``r_tool`` [m] is as
+        far from the object as this task's own tip is at its start: moved by
+        the radii's difference along the outward normal of the nearest
+        outline point (a face's normal for the shipped starts). A normal
+        within 1e-12 of an axis is taken as that axis, so that a start square
+        to a face moves along u or v exactly, not by 1e-18 m across."""
+        p = self.params
+        old = p.tooling().r_tool
+        if r_tool == old:
+            return (float(p.start[0]), float(p.start[1]))
+        n = OUTLINES[p.object]().closest(np.asarray(p.start, dtype=float)).normal
+        n = np.where(np.abs(n) < 1e-12, 0.0, n)
+        n = n / np.linalg.norm(n)
+        step = old - r_tool
+        return (float(p.start[0] - step * n[0]), float(p.start[1] - step * n[1]))
 
     def scene(self, geometry: Geometry) -> ObjectScene:
         """The object on the platform and the tool fixed at the start point of

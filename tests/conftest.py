@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
 import gauche_pin as gp
+from gauche_pin.hardware import ForceCalibration, Reading, Robot
 
 
 @pytest.fixture(scope="session")
@@ -41,3 +44,47 @@ def pose_error(a: pin.SE3, b: pin.SE3) -> tuple[float, float]:
     dp = float(np.linalg.norm(a.translation - b.translation))
     dr = float(np.linalg.norm(pin.log3(a.rotation.T @ b.rotation)))
     return dp, dr
+
+
+class InterfaceOnly(Robot):
+    """A robot that offers nothing but the Robot interface (no truth, no
+    emulator method): it forwards the abstract members to an emulator, as a
+    driver forwards them to hardware."""
+
+    def __init__(self, robot: Robot) -> None:
+        self._robot = robot
+
+    @property
+    def geometry(self) -> gp.Geometry:
+        return self._robot.geometry
+
+    @property
+    def time(self) -> float:
+        return self._robot.time
+
+    @property
+    def link_period(self) -> float:
+        return self._robot.link_period
+
+    def read(self) -> Reading:
+        self._check_open()
+        return self._robot.read()
+
+    def command_velocity(self, rho_dot: Any) -> Any:
+        self._check_open()
+        return self._robot.command_velocity(rho_dot)
+
+    def command_position(self, rho: Any) -> Any:
+        self._check_open()
+        return self._robot.command_position(rho)
+
+    def advance(self, duration: float) -> None:
+        self._check_open()
+        self._robot.advance(duration)
+
+    @property
+    def force_calibration(self) -> ForceCalibration:
+        return self._robot.force_calibration
+
+    def set_force_calibration(self, calibration: ForceCalibration) -> None:
+        self._robot.set_force_calibration(calibration)

@@ -15,13 +15,13 @@ from typing import Any
 
 import numpy as np
 import pytest
+from conftest import InterfaceOnly
 
 import gauche_pin as gp
 from gauche_pin import errors
 from gauche_pin.hardware import (
     Emulator,
     ForceCalibration,
-    Reading,
     Robot,
     SupportsTruth,
     truth_of,
@@ -32,50 +32,6 @@ from gauche_pin.tasks import load_task
 ROOT = Path(__file__).resolve().parents[1]
 G = gp.main_gauche()
 Z0 = float(G.nominal_pose.translation[2])
-
-
-class InterfaceOnly(Robot):
-    """A robot that offers nothing but the Robot interface (no truth, no
-    emulator method): it forwards the abstract members to an emulator, as a
-    driver forwards them to hardware."""
-
-    def __init__(self, robot: Robot) -> None:
-        self._robot = robot
-
-    @property
-    def geometry(self) -> gp.Geometry:
-        return self._robot.geometry
-
-    @property
-    def time(self) -> float:
-        return self._robot.time
-
-    @property
-    def link_period(self) -> float:
-        return self._robot.link_period
-
-    def read(self) -> Reading:
-        self._check_open()
-        return self._robot.read()
-
-    def command_velocity(self, rho_dot: Any) -> Any:
-        self._check_open()
-        return self._robot.command_velocity(rho_dot)
-
-    def command_position(self, rho: Any) -> Any:
-        self._check_open()
-        return self._robot.command_position(rho)
-
-    def advance(self, duration: float) -> None:
-        self._check_open()
-        self._robot.advance(duration)
-
-    @property
-    def force_calibration(self) -> ForceCalibration:
-        return self._robot.force_calibration
-
-    def set_force_calibration(self, calibration: ForceCalibration) -> None:
-        self._robot.set_force_calibration(calibration)
 
 
 # -- reset is a move; restart teleports ---------------------------------------------

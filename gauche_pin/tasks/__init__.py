@@ -17,6 +17,8 @@ Where things are:
 ``tasks/contour.py``     **experiment** §2.5: contour following
                          (:class:`ContourTask`)
 ``tasks/crank.py``       **experiment** §2.8: the crank (:class:`CrankTask`)
+``tasks/sensor_test.py`` **experiment** §2.4.1: the force sensors' error test
+                         (:class:`SensorTestTask`)
 ``tasks/hooks/``         the controller hooks the experiments plug in: the
                          lost-contact recovery of Figs 2.13-2.14
                          (:class:`ContactRecovery`), the line fit of §2.5
@@ -56,6 +58,7 @@ from .post import (
     fit_polygon,
     reference_trajectory,
 )
+from .sensor_test import SensorTestParams, SensorTestTask
 
 __all__ = [
     "CONTOUR_COLUMNS",
@@ -75,6 +78,8 @@ __all__ = [
     "PolygonGuide",
     "ReferencePath",
     "RunLog",
+    "SensorTestParams",
+    "SensorTestTask",
     "Task",
     "TaskParams",
     "TaskResult",

@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import abc
 import dataclasses
+import json
 import math
 import time
 import typing
@@ -167,7 +168,11 @@ class Task(abc.ABC):
 
     kind: ClassVar[str] = ""
     Params: ClassVar[type]
-    controller_type: ClassVar[str] = "hybrid_force"
+    controller_type: ClassVar[str | None] = "hybrid_force"
+    """The ``[controller]`` table's default ``type``; None for a task that
+    runs no controller (its moves are :meth:`Robot.reset
+    <gauche_pin.hardware.interface.Robot.reset>`'s, or none): it takes no
+    ``[controller]`` table."""
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -181,7 +186,11 @@ class Task(abc.ABC):
                                      f"{type(params).__name__}", source)
         self.params: Any = typing.cast(Any, params)
         self.source = source
-        self.controller_table = {"type": self.controller_type, **(controller or {})}
+        if self.controller_type is None and controller:
+            raise ConfigurationError(f"a {self.kind} task runs no controller: it takes no "
+                                     "[controller] table", source, "controller")
+        self.controller_table = {} if self.controller_type is None else {
+            "type": self.controller_type, **(controller or {})}
         self.controller_file: str | None = None  # set by with_controller
         self.emulator_overrides = dict(emulator or {})
         # Validate both tables now, with the preset's link, not at run time.
@@ -190,8 +199,9 @@ class Task(abc.ABC):
                                      "emulator.preset")
         self.emulator_params: EmulatorParams = from_mapping(
             {"preset": self.params.preset, **self.emulator_overrides}, source, "emulator.")
-        self.make_controller(self.emulator_params.link_period,
-                             self.emulator_params.order_latency)
+        if self.controller_type is not None:
+            self.make_controller(self.emulator_params.link_period,
+                                 self.emulator_params.order_latency)
 
     @classmethod
     def from_params(cls, controller: dict[str, Any] | None = None,
@@ -256,6 +266,9 @@ class Task(abc.ABC):
                 μ̂ in the per-object table, or a table the task cannot run
                 with (naming both files).
         """
+        if self.controller_type is None:
+            raise ConfigurationError(f"a {self.kind} task runs no controller: --controller "
+                                     "does not apply", self.source, "controller")
         path = resolve(controller, "controller", "controller file",
                        "--controller NAME, with_controller(NAME)")
         data = load_toml(path, "controller file")
@@ -341,8 +354,12 @@ class Task(abc.ABC):
         latency unless the table gives them.
 
         Raises:
-            ConfigurationError: a bad table, or a period that is not the link's.
+            ConfigurationError: a bad table, a period that is not the link's,
+                or a task that runs no controller.
         """
+        if self.controller_type is None:
+            raise ConfigurationError(f"a {self.kind} task runs no controller", self.source,
+                                     "controller")
         table = link_limits(self.controller_table, period, latency, self.source, "controller.")
         controller = controller_from_table(table, geometry, self.source)
         if not isinstance(controller, QPController):
@@ -403,6 +420,41 @@ class Task(abc.ABC):
     def execute(self, robot: Robot, *, out: str | Path | None, progress: Progress | None,
                 viewer: Any) -> TaskResult:
         """The procedure on a prepared robot (interface only; see :meth:`run`)."""
+
+    def figures(self, log: RunLog, folder: Path) -> list[Path]:
+        """The task's figures of a run, written into ``folder`` (none here)."""
+        return []
+
+    def write(self, log: RunLog, stats: dict[str, Any], out: str | Path) -> tuple[Path, ...]:
+        """The log, ``stats.json`` and the :meth:`figures` in ``out``, which
+        then holds this run's files only: those of an earlier run there (the
+        files its manifest lists) are removed first, any other file stays.
+        :meth:`run` checks ``out`` before the run (refusing a non-empty one
+        unless ``overwrite``) and writes the new manifest after; if writing
+        fails midway, the files written so far are listed in the manifest (a
+        later run there replaces them).
+
+        Raises:
+            OutputPathError: ``out`` cannot be written.
+        """
+        from .._outputs import clear_earlier_run
+
+        folder = output_folder(out, overwrite=True)
+        clear_earlier_run(folder)
+        before = {e.name for e in folder.iterdir()}
+        try:
+            files = list(log.save(folder, overwrite=True))
+            path = folder / "stats.json"
+            path.write_text(json.dumps(stats, indent=2) + "\n", encoding="utf-8")
+            files.append(path)
+            files.extend(self.figures(log, folder))
+        except BaseException:
+            written = [folder / e.name for e in folder.iterdir()
+                       if e.name not in before and e.is_file()]
+            if written:
+                record_run(folder, written)
+            raise
+        return tuple(files)
 
     def summary(self, result: TaskResult) -> str:
         """The run's summary for a terminal: the robot, why it stopped, the

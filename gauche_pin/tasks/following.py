@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import abc
 import dataclasses
-import json
 import math
 from collections.abc import Callable
 from pathlib import Path
@@ -210,37 +209,6 @@ class FollowingTask(Task):
         from .post.plots import plot_all_contour
 
         return list(plot_all_contour(log, folder))
-
-    def write(self, log: RunLog, stats: dict[str, Any], out: str | Path) -> tuple[Path, ...]:
-        """The log, ``stats.json`` and the figures in ``out``, which then holds
-        this run's files only: those of an earlier run there (the files its
-        manifest lists) are removed first, any other file stays.
-        :meth:`~gauche_pin.tasks.Task.run` checks ``out`` before the run
-        (refusing a non-empty one unless ``overwrite``) and writes the new
-        manifest after; if writing fails midway, the files written so far
-        are listed in the manifest (a later run there replaces them).
-
-        Raises:
-            OutputPathError: ``out`` cannot be written.
-        """
-        from .._outputs import clear_earlier_run, output_folder, record_run
-
-        folder = output_folder(out, overwrite=True)
-        clear_earlier_run(folder)
-        before = {e.name for e in folder.iterdir()}
-        try:
-            files = list(log.save(folder, overwrite=True))
-            path = folder / "stats.json"
-            path.write_text(json.dumps(stats, indent=2) + "\n", encoding="utf-8")
-            files.append(path)
-            files.extend(self.figures(log, folder))
-        except BaseException:
-            written = [folder / e.name for e in folder.iterdir()
-                       if e.name not in before and e.is_file()]
-            if written:
-                record_run(folder, written)
-            raise
-        return tuple(files)
 
     def details(self, result: TaskResult) -> list[str]:
         """The force statistics of §2.5.1, beside the report's on the same

@@ -229,6 +229,34 @@ def plot_all_contour(log: RunLog, folder: str | Path, *, polygon: Polygon | None
 
 
 # ------------------------------------------------------------------ helpers
+def plot_sensor_errors(stats: Mapping[str, Any], path: str | Path) -> Path:
+    """The sensor error test's errors per sensor (§2.4.1's table as bars):
+    each of our tests at the lowest threshold beside the report's four.
+    ``stats`` is a :class:`~gauche_pin.tasks.sensor_test.SensorTestTask`'s
+    statistics; writes ``path`` and returns it."""
+    fig, (ax,) = _figure(1, (7.0, 4.0))
+    th = str(stats["thresholds"][0])
+    groups = [(f"ours {row['test']} ({row['thresholds'][th]['error_percent']:.2f} %)",
+               row["thresholds"][th]["errors_per_sensor"], row["readings"])
+              for row in stats["tests"]]
+    if th == "20":
+        groups += [(f"report {k} ({r['error_percent']:g} %)", r["errors_per_sensor"],
+                    r["readings"]) for k, r in enumerate(stats["report"], start=1)]
+    width = 0.8 / len(groups)
+    x = np.arange(1, 7)
+    for j, (label, errors, n) in enumerate(groups):
+        hatch = "//" if label.startswith("report") else None
+        ax.bar(x - 0.4 + (j + 0.5) * width, 1000.0 * np.asarray(errors) / n, width,
+               label=label, hatch=hatch)
+    ax.set_ylim(0.0, 1.7 * max(1.0, *(1000.0 * max(e) / n for _, e, n in groups)))
+    ax.set_xticks(x)
+    ax.set_xlabel("sensor")
+    ax.set_ylabel("errors per 1000 readings")
+    ax.set_title(f"§2.4.1 — counts more than {th} off the reference")
+    ax.legend(fontsize="small", ncols=2)
+    return _save(fig, Path(path).parent, Path(path).name)
+
+
 def _fig(number: str | None) -> str:
     """A title's prefix: ``"Fig. 2.23 — "``, or nothing."""
     return f"Fig. {number} — " if number else ""

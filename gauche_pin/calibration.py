@@ -25,7 +25,11 @@ plateau mobile on connaît la position selon la verticale du centre de
 gravité"), P_z from the mass's own height on the plate. On level poses they
 do not enter at all: g is along the platform's z there, and z × z = 0.
 
-**Identifiability** (:func:`identifiability`). Two symmetries of the
+**Identifiability** (:func:`identifiability`) is the design's (the poses
+and loads): it is read on the Jacobian of the counts the model predicts at
+the estimate, where the equations hold exactly (measured counts leave a
+residual, and a symmetry is an exact null vector only where the equations
+hold). Two symmetries of the
 equations hold whatever the poses are, as long as one mass m is on the
 platform throughout:
 
@@ -136,6 +140,8 @@ class CalibrationEstimate:
             (F and M_x, M_y).
         equations: the number of equations (6 per pose).
         converged: the solver's success flag.
+        residuals: (K, 6) each pose's equation errors at the estimate,
+            left side minus right side, F [N] then M_C [N·m].
     """
 
     calibration: ForceCalibration
@@ -151,6 +157,7 @@ class CalibrationEstimate:
     report_residual: float
     equations: int
     converged: bool
+    residuals: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 6)))
 
     @property
     def identifiable(self) -> bool:
@@ -170,7 +177,7 @@ class CalibrationEstimate:
                 "singular_values": self.singular_values.tolist(),
                 "unobservable": list(self.unobservable), "residual": self.residual,
                 "report_residual": self.report_residual, "equations": self.equations,
-                "converged": self.converged}
+                "converged": self.converged, "residuals": self.residuals.tolist()}
 
 
 class _Problem:
@@ -197,13 +204,30 @@ class _Problem:
 
     def raw(self, x: np.ndarray) -> np.ndarray:
         """(K, 6) left side minus right side [N, N·m]."""
-        a, b, M, G, P = self.split(x)
+        a, b, _, _, _ = self.split(x)
         lhs = np.einsum("kij,kj->ki", self.JT, self.counts * a + b)
+        return np.asarray(lhs - self._rhs(x))
+
+    def consistent(self, x: np.ndarray, design: _Problem | None = None) -> _Problem:
+        """The poses and loads of ``design`` (default these) with the counts
+        the model predicts there at ``x``: its Jacobian has the design's
+        exact null space (a symmetry of the equations is a null vector only
+        where they hold)."""
+        a, b, _, _, _ = self.split(x)
+        out = object.__new__(_Problem)
+        out.__dict__.update((self if design is None else design).__dict__)
+        f = np.linalg.solve(out.JT, out._rhs(x)[:, :, None])[:, :, 0]
+        out.counts = (f - b) / a
+        return out
+
+    def _rhs(self, x: np.ndarray) -> np.ndarray:
+        """(K, 6) the right sides w(M, G, P) [N, N·m]."""
+        _, _, M, G, P = self.split(x)
         lever = np.einsum("kij,kj->ki", self.R, self.loads[:, None] * P + M * G)
-        rhs = np.empty_like(lhs)
+        rhs = np.empty((len(self.obs), 6))
         rhs[:, :3] = (self.loads + M)[:, None] * _G
         rhs[:, 3:] = np.cross(lever, _G)
-        return np.asarray(lhs - rhs)
+        return rhs
 
     def residuals(self, x: np.ndarray) -> np.ndarray:
         return (self.raw(x) * self.weights).ravel()
@@ -232,8 +256,12 @@ def _scales(problem: _Problem, geometry: Geometry) -> np.ndarray:
     return np.array(s + ([0.01, 0.01] if problem.loaded else []))
 
 
+_RTOL = 1e-8
+"""A singular value below this times the largest counts as zero."""
+
+
 def identifiability(jacobian: np.ndarray, scales: np.ndarray, names: Sequence[str],
-                    rtol: float = 1e-8) -> tuple[int, np.ndarray, tuple[dict[str, float], ...]]:
+                    rtol: float = _RTOL) -> tuple[int, np.ndarray, tuple[dict[str, float], ...]]:
     """The rank of ``jacobian`` (columns scaled by ``scales``), its singular
     values, and its null space: the unknowns' combinations the equations do
     not determine, each a dict of name → component of a unit null vector
@@ -250,15 +278,17 @@ def identifiability(jacobian: np.ndarray, scales: np.ndarray, names: Sequence[st
     return rank, s, tuple(null)
 
 
-_PRIOR = 1e-6
-"""The weight of the vanishing prior that picks one solution of a
-rank-deficient problem (the gains' relative error and G in centimetres: its
-pull on the identified combinations is ~1e-9 of their scale)."""
+_GAUGE_WEIGHT = 1e3
+"""The weight of the rows that hold a rank-deficient estimate's free
+combinations at the gauge (against the data's newtons): they act along the
+design's null directions only, which the data determine weakly or not at
+all."""
 
 
 def solve(geometry: Geometry, observations: Sequence[Observation], *, g_z: float,
           p_z: float = 0.0, loss: str = "linear", loss_scale: float = 1.0,
-          moment_scale: float = 0.1) -> CalibrationEstimate:
+          moment_scale: float = 0.1, design: Sequence[Any] | None = None
+          ) -> CalibrationEstimate:
     """The least-squares calibration of ``observations`` (§2.4.2).
 
     Args:
@@ -272,13 +302,20 @@ def solve(geometry: Geometry, observations: Sequence[Observation], *, g_z: float
             ``"huber"``, ``"cauchy"``) against glitched records.
         loss_scale: the robust loss's scale [N] (residuals beyond it weigh less).
         moment_scale: the length [m] the moment rows are divided by.
+        design: the poses the procedure commanded, one per observation
+            (default the observed ones): the identifiability is that of
+            this design. The measured poses differ from the commanded ones
+            by what the load does to the dampers (a few 0.1 mrad of tilt on
+            the main gauche), which ties the report's scale to G_z in
+            theory and to noise in practice; the procedure's identifiability
+            is its commanded poses'.
 
     Where the data leave combinations of the unknowns free (the report's
     procedure: :attr:`CalibrationEstimate.unobservable`), the estimate is
-    the solution whose gains are nearest the ADC's nominal count and whose
-    G is nearest C (a vanishing prior, :data:`_PRIOR`, on those 8
-    unknowns: it picks the scale and which mass is where); only the
-    combinations the data determine mean anything there.
+    moved along the design's null directions to the gains nearest the
+    ADC's nominal count and G nearest C, and held there while the rest is
+    fitted (:data:`_GAUGE_WEIGHT`): it picks the scale and which mass is
+    where, and only the combinations the design determines mean anything.
 
     Raises:
         ConfigurationError: too few poses, a bad loss, or non-finite counts.
@@ -299,6 +336,15 @@ def solve(geometry: Geometry, observations: Sequence[Observation], *, g_z: float
         raise ConfigurationError(f"loss_scale and moment_scale must be > 0, got {loss_scale!r}"
                                  f" and {moment_scale!r}", key="loss_scale")
     problem = _Problem(geometry, obs, g_z, p_z, moment_scale)
+    if design is None:
+        planned = problem
+    else:
+        if len(design) != len(obs):
+            raise ConfigurationError(f"design has {len(design)} poses for {len(obs)} "
+                                     "observations", key="design")
+        planned = _Problem(geometry, [dataclasses.replace(o, pose=as_se3(T))
+                                      for o, T in zip(obs, design, strict=True)],
+                           g_z, p_z, moment_scale)
     x0 = np.zeros(len(problem.names))
     x0[:6] = geometry.legs.force_count
     first = problem.JT[0] @ (problem.counts[0] * x0[:6])
@@ -311,24 +357,46 @@ def solve(geometry: Geometry, observations: Sequence[Observation], *, g_z: float
     gauge[6, 13] = gauge[7, 14] = 1.0 / 0.01
     reference = gauge @ x0
 
-    def fitted(prior: float) -> Any:
+    def fitted(start: np.ndarray, held: np.ndarray | None = None) -> np.ndarray:
+        """The least-squares fit from ``start``; ``held``: (k, n) scaled
+        directions along which the estimate stays at ``start``."""
+        rows = np.zeros((0, len(start))) if held is None else _GAUGE_WEIGHT * held / scales
+
         def residuals(x: np.ndarray) -> np.ndarray:
-            return np.concatenate([problem.residuals(x), prior * (gauge @ x - reference)])
+            return np.concatenate([problem.residuals(x), rows @ (x - start)])
 
         def jacobian(x: np.ndarray) -> np.ndarray:
-            return np.vstack([problem.jacobian(x), prior * gauge])
+            return np.vstack([problem.jacobian(x), rows])
 
-        return least_squares(residuals, x0, jac=jacobian, loss=loss, f_scale=loss_scale,
-                             x_scale=scales, method="lm" if loss == "linear" else "trf",
-                             xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
+        fit = least_squares(residuals, start, jac=jacobian, loss=loss, f_scale=loss_scale,
+                            x_scale=scales, method="lm" if loss == "linear" else "trf",
+                            xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
+        return np.asarray(fit.x)
 
-    fit = fitted(0.0)
-    rank, s, null = identifiability(problem.jacobian(fit.x), scales, problem.names)
-    if null:  # the data leave some combinations free: pick one solution by a gauge
-        fit = fitted(_PRIOR)
-    x = fit.x
+    def design_svd(x: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+        Js = problem.consistent(x, planned).jacobian(x) * scales[None, :]
+        _, sv, Vt = np.linalg.svd(Js, full_matrices=True)
+        return int(np.sum(sv > _RTOL * sv[0])), sv, Vt
+
+    # The start is on the gauge; where the design leaves combinations free,
+    # the fit moves along its row space only (the null directions held), and
+    # twice more from a start moved back onto the gauge along them.
+    x = x0
+    converged = True
+    for turn in range(3):
+        rank, _, Vt = design_svd(x)
+        if rank == len(x):
+            x = fitted(x)
+            break
+        N = Vt[rank:].T  # (n, k) scaled null directions
+        if turn:
+            c = np.linalg.lstsq(gauge @ (scales[:, None] * N), reference - gauge @ x,
+                                rcond=None)[0]
+            x = x + scales * (N @ c)
+        x = fitted(x, held=N.T)
     J = problem.jacobian(x)
-    rank, s, null = identifiability(J, scales, problem.names)
+    rank, s, null = identifiability(problem.consistent(x, planned).jacobian(x), scales,
+                                    problem.names)
     r = problem.residuals(x)
     dof = max(len(r) - rank, 1)
     sigma2 = float(r @ r) / dof
@@ -336,7 +404,8 @@ def solve(geometry: Geometry, observations: Sequence[Observation], *, g_z: float
     _, sv, Vt = np.linalg.svd(J * scales[None, :], full_matrices=True)
     V = Vt[:rank].T
     cov = sigma2 * (V / sv[:rank] ** 2) @ V.T
-    nullspace = Vt[rank:]
+    nullspace = np.linalg.svd(problem.consistent(x, planned).jacobian(x) * scales[None, :],
+                              full_matrices=True)[2][rank:]
     errors = {}
     for j, name in enumerate(problem.names):
         hidden = bool(nullspace.size) and float(np.max(np.abs(nullspace[:, j]))) > 1e-6
@@ -349,7 +418,7 @@ def solve(geometry: Geometry, observations: Sequence[Observation], *, g_z: float
         values={n: float(v) for n, v in zip(problem.names, x, strict=True)},
         standard_errors=errors, rank=rank, singular_values=s, unobservable=null,
         residual=float(np.sum(raw ** 2)), report_residual=float(np.sum(raw[:, :5] ** 2)),
-        equations=raw.size, converged=bool(fit.success))
+        equations=raw.size, converged=converged, residuals=raw)
 
 
 def equipment_wrench(pose: Any, mass: float, com: Any) -> np.ndarray:

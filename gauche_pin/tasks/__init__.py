@@ -19,6 +19,8 @@ Where things are:
 ``tasks/crank.py``       **experiment** §2.8: the crank (:class:`CrankTask`)
 ``tasks/sensor_test.py`` **experiment** §2.4.1: the force sensors' error test
                          (:class:`SensorTestTask`)
+``tasks/calibration.py`` **experiment** §2.4.2: the force sensors' calibration
+                         (:class:`CalibrationTask`)
 ``tasks/hooks/``         the controller hooks the experiments plug in: the
                          lost-contact recovery of Figs 2.13-2.14
                          (:class:`ContactRecovery`), the line fit of §2.5
@@ -40,6 +42,7 @@ on the fields), its :class:`Task` subclass (``kind``, ``scene``,
 """
 
 from .base import TASKS, Task, TaskParams, TaskResult, load_task
+from .calibration import CalibrationParams, CalibrationTask
 from .contour import ContourParams, ContourTask
 from .crank import CrankParams, CrankTask
 from .following import FollowingTask, follow
@@ -64,6 +67,8 @@ __all__ = [
     "CONTOUR_COLUMNS",
     "MODE_CODES",
     "TASKS",
+    "CalibrationParams",
+    "CalibrationTask",
     "Circle",
     "ContactRecovery",
     "ContourParams",

@@ -48,7 +48,7 @@ import time
 import typing
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar, Literal, Protocol
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol
 
 from .._config import Params, build, load_toml, param
 from .._outputs import output_folder, record_run, run_folder
@@ -105,23 +105,46 @@ class TaskParams(Params):
             ``"serial_link"`` (72 ms), §2.3.
         seed: seed of that emulator's random generator.
         max_time: the longest run [s] (robot time), a safety stop.
-        calibration: the force calibration the robot converts counts with:
-            ``"exact"`` loads the sensors' true gains and offsets, as a
-            perfect calibration (§2.4.2) would leave them (only on a robot
-            that knows them, an emulator); ``"none"`` keeps the robot's
-            current table (an emulator's is nominal: errors of a few N).
+        calibration: the force calibration the robot converts counts with
+            (§2.4.2):
+
+            * a calibration file (``*.toml``, written by the calibration
+              task, :class:`~gauche_pin.hardware.calibration.CalibrationFile`;
+              a relative path is looked up from the working directory, then
+              beside the task file): its gains and offsets, and its M and G
+              for the controller's gravity compensation (the tare), on the
+              robot it was measured on only;
+            * ``"calibrate"``: run the calibration task
+              (``controllers/calibration.toml``'s procedure) on the robot
+              first, in free space (an emulator's twin without the scene:
+              the same sensors before the object is installed), and use its
+              result (written as ``calibration.toml`` into the run's
+              folder);
+            * ``"true"`` (or ``"exact"``): the sensors' true gains and
+              offsets, as a perfect calibration would leave them, only on a
+              robot that knows them (an emulator): for tests;
+            * ``"none"``: the robot's current table (an emulator's is
+              nominal: errors of a few N).
     """
 
     name: str = ""
     preset: str = DEFAULT_PRESET
     seed: int = param(0, ge=0, lt=2**63)
     max_time: float = param(1800.0, unit="s", gt=0.0, le=86400.0)
-    calibration: Literal["exact", "none"] = "exact"
+    calibration: str = param("exact", nonempty=True)
 
     def check(self) -> None:
         if self.preset not in PRESETS:
             raise ConfigurationError(f"must be one of {', '.join(PRESETS)}, got {self.preset!r}",
                                      key="preset")
+        if self.calibration not in CALIBRATIONS and not self.calibration.endswith(".toml"):
+            raise ConfigurationError(f"must be one of {', '.join(map(repr, CALIBRATIONS))} or a "
+                                     f"calibration file (.toml), got {self.calibration!r}",
+                                     key="calibration")
+
+
+CALIBRATIONS = ("true", "exact", "calibrate", "none")
+"""The ``calibration`` key's words (else a calibration file's path)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -199,6 +222,9 @@ class Task(abc.ABC):
                                      "emulator.preset")
         self.emulator_params: EmulatorParams = from_mapping(
             {"preset": self.params.preset, **self.emulator_overrides}, source, "emulator.")
+        self.calibration_file = self._calibration_file()
+        self._tare: dict[str, Any] = {}
+        self._made_calibration: Any = None
         if self.controller_type is not None:
             self.make_controller(self.emulator_params.link_period,
                                  self.emulator_params.order_latency)
@@ -330,22 +356,61 @@ class Task(abc.ABC):
         g = main_gauche() if geometry is None else geometry
         return Emulator(self.emulator_params, g, seed=self.params.seed, scene=self.scene(g))
 
-    def prepare(self, robot: Robot) -> None:
-        """Set the robot up for the run through its interface: load the force
-        calibration the task asks for.
+    def _calibration_file(self) -> Any:
+        """The ``calibration`` key's file, loaded (None for its words).
 
         Raises:
-            ConfigurationError: ``calibration = "exact"`` on a robot that does
-                not know its sensors' true coefficients.
+            MissingFileError: no such file, from the working directory or
+                beside the task file.
+            ConfigurationError: a malformed file (naming it and the entry).
         """
-        if self.params.calibration == "exact":
+        name = self.params.calibration
+        if name in CALIBRATIONS:
+            return None
+        from ..hardware.calibration import CalibrationFile
+
+        path = Path(name)
+        if not path.is_absolute() and not path.is_file() and self.source:
+            beside = Path(self.source).parent / path
+            path = beside if beside.is_file() else path
+        return CalibrationFile.load(path)
+
+    def prepare(self, robot: Robot) -> None:
+        """Set the robot up for the run through its interface: load the force
+        calibration the task asks for (its ``calibration`` key), and keep a
+        calibration's M and G for the controller's gravity compensation.
+
+        Raises:
+            ConfigurationError: ``calibration = "true"`` on a robot that does
+                not know its sensors' true coefficients; a calibration file
+                measured on another robot, or one that did not determine
+                every unknown.
+        """
+        how = self.params.calibration
+        self._tare, self._made_calibration = {}, None
+        if how in ("true", "exact"):
             if not (isinstance(robot, SupportsTruth) and robot.has_truth):
                 raise ConfigurationError(
-                    f"calibration 'exact' needs a robot that knows its sensors' true "
+                    f"calibration {how!r} needs a robot that knows its sensors' true "
                     f"coefficients (an emulator), not {robot.describe().get('robot')!r}; "
-                    "use calibration = 'none' with a calibrated robot", self.source,
+                    "use a calibration file or 'calibrate' on a real robot", self.source,
                     "task.calibration")
             robot.set_force_calibration(robot.true_force_calibration)
+        elif how == "calibrate":
+            from .calibration import calibrate
+
+            made = calibrate(_free_space(robot))
+            made.check_robot(robot.describe(), self.source)
+            self._use(robot, made)
+            self._made_calibration = made
+        elif self.calibration_file is not None:
+            self.calibration_file.check_robot(robot.describe(), self.params.calibration)
+            self._use(robot, self.calibration_file)
+
+    def _use(self, robot: Robot, made: Any) -> None:
+        """Convert with ``made``'s table, and tare with its M and G."""
+        robot.set_force_calibration(made.table)
+        self._tare = {"moving_mass": made.moving_mass, "moving_com": tuple(made.com)}
 
     def make_controller(self, period: float, latency: float,
                         geometry: Geometry | None = None) -> QPController:
@@ -360,7 +425,8 @@ class Task(abc.ABC):
         if self.controller_type is None:
             raise ConfigurationError(f"a {self.kind} task runs no controller", self.source,
                                      "controller")
-        table = link_limits(self.controller_table, period, latency, self.source, "controller.")
+        table = link_limits({**self._tare, **self.controller_table}, period, latency,
+                            self.source, "controller.")
         controller = controller_from_table(table, geometry, self.source)
         if not isinstance(controller, QPController):
             raise ConfigurationError(f"a {self.kind} task needs a QP controller",
@@ -411,6 +477,9 @@ class Task(abc.ABC):
         finally:
             if owned:
                 bot.close()
+        if folder is not None and self._made_calibration is not None:  # "calibrate"
+            made = self._made_calibration.save(folder / "calibration.toml", overwrite=True)
+            result = dataclasses.replace(result, files=(*result.files, made))
         if folder is not None and result.files:
             manifest = record_run(folder, result.files)
             result = dataclasses.replace(result, files=(*result.files, manifest))
@@ -486,6 +555,18 @@ class Task(abc.ABC):
         """The task's own summary lines (its statistics, with the report's
         figures beside ours where known)."""
         return []
+
+
+def _free_space(robot: Robot) -> Robot:
+    """The robot to calibrate before a run: ``robot`` itself, in free space
+    (on hardware, the operator installs the experiment after), or for an
+    emulator with a scene its twin without the scene: the same preset and
+    seed, hence the same sensors, as it stands before the object goes on."""
+    from ..hardware.emulator import Emulator
+
+    if isinstance(robot, Emulator) and robot.scene is not None:
+        return Emulator(robot.params, robot.geometry, seed=robot.seed)
+    return robot
 
 
 def _robot_words(robot: dict[str, Any]) -> str:

@@ -257,6 +257,51 @@ def plot_sensor_errors(stats: Mapping[str, Any], path: str | Path) -> Path:
     return _save(fig, Path(path).parent, Path(path).name)
 
 
+def plot_calibration(stats: Mapping[str, Any], folder: str | Path) -> list[Path]:
+    """The calibration's figures (§2.4.2): ``calibration_residuals.png``,
+    each equation's error per pose (F in N, M_C in N·m), and, when
+    ``stats`` holds the robot's truth, ``calibration_estimates.png``: each
+    gain's relative error and each offset's error in counts, with their
+    standard errors. ``stats`` is a
+    :class:`~gauche_pin.tasks.calibration.CalibrationTask`'s statistics."""
+    e = stats["estimate"]
+    r = np.asarray(e["residuals"])
+    fig, axes = _figure(2, (9.0, 3.8))
+    poses = np.arange(1, len(r) + 1)
+    for ax, cols, unit, names in ((axes[0], slice(0, 3), "N", "F_x F_y F_z"),
+                                  (axes[1], slice(3, 6), "N·m", "M_x M_y M_z")):
+        for j, name in zip(range(cols.start, cols.stop), names.split(), strict=True):
+            ax.plot(poses, r[:, j], "o-", label=f"${name}$")
+        ax.axhline(0.0, color="0.6", lw=0.8)
+        ax.set_xlabel("pose (record)")
+        ax.set_ylabel(f"left − right side [{unit}]")
+        ax.legend(fontsize="small")
+    axes[0].set_title(f"§2.4.2 — residuals, Σ² {e['residual']:.3g} ({stats['procedure']}, "
+                      f"rank {e['rank']} of {e['unknowns']})", fontsize="medium", loc="left")
+    out = [_save(fig, folder, "calibration_residuals.png")]
+    truth = stats.get("truth")
+    if truth is not None:
+        fig, axes = _figure(2, (9.0, 3.8))
+        se = e["standard_errors"]
+        legs = np.arange(1, 7)
+        gains = np.asarray(truth["gains"])
+        g_err = 100.0 * np.asarray(truth["gain_errors_relative"])
+        g_se = [100.0 * (se.get(f"a{i}") or np.nan) / gains[i - 1] for i in legs]
+        o_err = np.asarray(truth["offset_errors_counts"])
+        o_se = [(se.get(f"b{i}") or np.nan) / gains[i - 1] for i in legs]
+        for ax, err, bars, label in ((axes[0], g_err, g_se, "gain error [%]"),
+                                     (axes[1], o_err, o_se, "offset error [counts]")):
+            ax.errorbar(legs, err, yerr=np.nan_to_num(bars, nan=0.0), fmt="o", capsize=4)
+            ax.axhline(0.0, color="0.6", lw=0.8)
+            ax.set_xticks(legs)
+            ax.set_xlabel("sensor")
+            ax.set_ylabel(label)
+        axes[0].set_title("estimated − true, ± one standard error", fontsize="medium",
+                          loc="left")
+        out.append(_save(fig, folder, "calibration_estimates.png"))
+    return out
+
+
 def _fig(number: str | None) -> str:
     """A title's prefix: ``"Fig. 2.23 — "``, or nothing."""
     return f"Fig. {number} — " if number else ""

@@ -91,6 +91,14 @@ PROCEDURES = ("report", "two_loads")
 _G = np.array([0.0, 0.0, -STANDARD_GRAVITY])
 
 
+def _cross_g(v: np.ndarray) -> np.ndarray:
+    """(..., 3) v × g for g = (0, 0, −9.81) m/s² (np.cross's cost, without it)."""
+    out = np.zeros_like(v)
+    out[..., 0] = _G[2] * v[..., 1]
+    out[..., 1] = -_G[2] * v[..., 0]
+    return out
+
+
 @dataclasses.dataclass(frozen=True)
 class Observation:
     """One pose's record: where the platform was, what the gauges read.
@@ -226,7 +234,7 @@ class _Problem:
         lever = np.einsum("kij,kj->ki", self.R, self.loads[:, None] * P + M * G)
         rhs = np.empty((len(self.obs), 6))
         rhs[:, :3] = (self.loads + M)[:, None] * _G
-        rhs[:, 3:] = np.cross(lever, _G)
+        rhs[:, 3:] = _cross_g(lever)
         return rhs
 
     def residuals(self, x: np.ndarray) -> np.ndarray:
@@ -239,12 +247,12 @@ class _Problem:
         J[:, :, :6] = self.JT * self.counts[:, None, :]
         J[:, :, 6:12] = self.JT
         J[:, :3, 12] = -_G
-        J[:, 3:, 12] = -np.cross(np.einsum("kij,j->ki", self.R, G), _G)
+        J[:, 3:, 12] = -_cross_g(self.R @ G)
         for col, axis in ((13, 0), (14, 1)):
-            J[:, 3:, col] = -M * np.cross(self.R[:, :, axis], _G)
+            J[:, 3:, col] = -M * _cross_g(self.R[:, :, axis])
         if self.loaded:
             for col, axis in ((15, 0), (16, 1)):
-                J[:, 3:, col] = -self.loads[:, None] * np.cross(self.R[:, :, axis], _G)
+                J[:, 3:, col] = -self.loads[:, None] * _cross_g(self.R[:, :, axis])
         J *= self.weights[None, :, None]
         return J.reshape(K * 6, len(self.names))
 

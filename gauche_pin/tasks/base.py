@@ -125,6 +125,12 @@ class TaskParams(Params):
               robot that knows them (an emulator): for tests;
             * ``"none"``: the robot's current table (an emulator's is
               nominal: errors of a few N).
+        double_reading: read every force sample twice and check them
+            (§2.4.1, :class:`~gauche_pin.hardware.double_reading.DoubleReading`):
+            a reading then takes two link periods or more.
+        double_reading_threshold: the largest difference of two consistent
+            counts [counts].
+        double_reading_retries: the extra samples taken while legs disagree.
     """
 
     name: str = ""
@@ -132,6 +138,9 @@ class TaskParams(Params):
     seed: int = param(0, ge=0, lt=2**63)
     max_time: float = param(1800.0, unit="s", gt=0.0, le=86400.0)
     calibration: str = param("exact", nonempty=True)
+    double_reading: bool = False
+    double_reading_threshold: int = param(10, unit="counts", ge=1, le=4095)
+    double_reading_retries: int = param(1, ge=0, le=10)
 
     def check(self) -> None:
         if self.preset not in PRESETS:
@@ -468,6 +477,11 @@ class Task(abc.ABC):
         bot = self.make_robot() if robot is None else robot
         if not isinstance(bot, Robot):
             raise ConfigurationError(f"robot must be a Robot, got {bot!r}", key="robot")
+        p = self.params
+        if p.double_reading:  # closing it closes the robot: only when owned
+            from ..hardware.double_reading import DoubleReading
+
+            bot = DoubleReading(bot, p.double_reading_threshold, p.double_reading_retries)
         drawer = viewer.live(lambda: bot.time) if isinstance(viewer, LiveViewer) else viewer
         try:
             self.prepare(bot)
@@ -562,10 +576,12 @@ def _free_space(robot: Robot) -> Robot:
     (on hardware, the operator installs the experiment after), or for an
     emulator with a scene its twin without the scene: the same preset and
     seed, hence the same sensors, as it stands before the object goes on."""
+    from ..hardware.double_reading import DoubleReading
     from ..hardware.emulator import Emulator
 
-    if isinstance(robot, Emulator) and robot.scene is not None:
-        return Emulator(robot.params, robot.geometry, seed=robot.seed)
+    inner = robot._robot if isinstance(robot, DoubleReading) else robot
+    if isinstance(inner, Emulator) and inner.scene is not None:
+        return Emulator(inner.params, inner.geometry, seed=inner.seed)
     return robot
 
 

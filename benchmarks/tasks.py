@@ -4,7 +4,8 @@ Runs each ``controllers/*.toml`` task to its stop criterion, headless and
 without writing outputs, and prints its simulated time, wall time and
 real-time factor (a full contour of the report at 0.04 cm/s is several
 hundred simulated seconds; the sensor test's 5000 readings, 80 s at the
-bus's 16 ms). ``--quick``: 5 mm of each contour, 200 readings. Also
+bus's 16 ms; the calibration's two circles). ``--quick``: 5 mm of each
+contour, 200 readings, a 3-pose calibration. Also
 prints the cost of the post-processing of the longest run (statistics,
 polygon, friction, figures).
 
@@ -40,13 +41,19 @@ def main() -> None:
         if "task" not in load_toml(path):
             continue
         task = load_task(path)
-        following = hasattr(task.params, "stop_distance")
+        quick = {"contour": {"stop_distance": 0.005}, "crank": {"stop_distance": 0.005},
+                 "sensor_test": {"readings": (200,)},
+                 "calibration": {"poses": 3, "readings": 5, "settle": 0.5}}[task.kind]
         if args.quick:
-            task = task.replace(**({"stop_distance": 0.005} if following
-                                   else {"readings": (200,)}))
+            task = task.replace(**quick)
         result = task.run()
-        stop = (f"{1e3 * task.params.stop_distance:7.0f} mm" if following
-                else f"{sum(task.params.readings):6d} rd")
+        p = task.params
+        if task.kind == "sensor_test":
+            stop = f"{sum(p.readings):6d} rd"
+        elif task.kind == "calibration":
+            stop = f"{p.poses:3d} poses"
+        else:
+            stop = f"{1e3 * p.stop_distance:7.0f} mm"
         print(f"{path.stem:18s} {task.params.preset:14s} {stop} {result.sim_time:8.0f} s "
               f"{result.wall_time:6.1f} s {result.real_time_factor:12.1f}  {result.stop}")
         if task.kind == "contour" and (longest is None or len(result.log) > len(longest)):

@@ -62,10 +62,12 @@ def test_a_lone_glitch_is_outvoted_by_a_retry_and_a_persistent_one_rejected():
     assert list(r.leg_force_counts) == BASE and not r.force_saturated.any()
     assert robot.retried == 1 and robot.samples == 3 and robot.rejected.sum() == 0
     robot = _double([BASE, GLITCH, [100, 140, 100, 100, 2047, 100]])
-    r = robot.read()  # leg 2 never agrees; leg 5 had agreed before its sample saturated
-    assert r.force_saturated.tolist() == [False, True, False, False, False, False]
-    assert robot.rejected.tolist() == [0, 1, 0, 0, 0, 0]
+    r = robot.read()  # leg 2 never agrees: its median; leg 5 had agreed before it saturated
+    assert not r.force_saturated.any() and r.leg_force_counts[1] == 125
+    assert robot.voted.tolist() == [0, 1, 0, 0, 0, 0] and robot.rejected.sum() == 0
     assert r.leg_force_counts[4] == 100 and r.leg_forces[4] == pytest.approx(15.0)
+    robot = _double([BASE, [100, 100, 100, 100, 2047, 100], [100, 100, 100, 100, -2048, 100]])
+    assert robot.read().leg_force_counts[4] == 100  # two saturations sort to the ends
     robot = _double([BASE, [100, 100, 100, 100, 2047, 100]], retries=0)
     assert robot.read().force_saturated.tolist() == [False] * 4 + [True, False]
     assert robot.describe()["double_reading"]["rejected"] == [0, 0, 0, 0, 1, 0]
@@ -93,7 +95,7 @@ def test_on_a_glitchy_emulator_no_glitch_gets_through():
     assert raw_off.any(axis=1).mean() > 0.03
     assert (off & ~flagged).sum() <= 2 and (off & ~flagged).sum() < raw_off.sum() / 50
     assert robot.retried > 20  # glitches were seen (about one sample in ten of two)
-    assert flagged.sum() == robot.rejected.sum() < 0.005 * flagged.size
+    assert flagged.sum() == robot.rejected.sum() == 0  # a third sample settles them
     assert robot.samples == 1200 + robot.retried
     emu.close()
 
@@ -105,3 +107,26 @@ def test_a_task_switches_it_on_in_its_toml():
     assert d["readings"] >= 40 and d["samples"] >= 2 * d["readings"]
     with pytest.raises(ConfigurationError, match="double_reading_threshold"):
         task.replace(double_reading_threshold=0)
+
+
+def test_the_double_reading_study_measures_the_cycle_rate_it_costs():
+    """One short contour each way on the bus: the double reading halves the
+    cycle rate (two samples a cycle, a few three) and the controller then
+    holds few glitches; the study's table shows both rows."""
+    from gauche_pin.studies import double_reading as study
+
+    logs = {f: study._task("shared_memory", f, 0.002).run().log for f in study.FILTERS}
+    base, double = (study.episode_metrics(logs[f]) for f in study.FILTERS)
+    assert base["samples_per_reading"] is None and double["double_reading_flagged"] == 0
+    assert 2.0 <= double["samples_per_reading"] < 2.3
+    assert double["cycles_per_s"] == pytest.approx(base["cycles_per_s"] / 2, rel=0.1)
+    assert base["cycles_per_s"] == pytest.approx(1 / 0.016, rel=0.05)  # one per link period
+    assert double["held_readings"] < base["held_readings"] / 5  # few glitches reach it
+    assert base["rms_measured_vs_true_N"] < 0.5 and base["contact_cycles"] > 10
+    record = {"distance_m": 0.002, "seeds": 1, "rows": {
+        "shared_memory/double_reading": {"link": "shared_memory", "filter": "double_reading",
+                                         "median": {**double, "band_2.5_7.5": 90.0,
+                                                    "band_4.5_5.5": 50.0,
+                                                    "wall_time_s": 3.0}}}}
+    text = study.table(record)
+    assert "| shared_memory | double reading | " in text and "| 90.0 % | 50.0 % |" in text

@@ -32,6 +32,9 @@ from gauche_pin.tasks.following import TRACE_STEP
 ROOT = Path(__file__).resolve().parents[1]
 TASK_FILES = sorted(p for p in (ROOT / "controllers").glob("*.toml")
                     if "task" in gp._config.load_toml(p))
+FOLLOWING_FILES = [p for p in TASK_FILES if "controller" in gp._config.load_toml(p)]
+"""The force-following tasks (§2.5, §2.8); the sensors' test and calibration
+(§2.4) run no controller and have their own tests."""
 CONTROLLER_FILES = sorted(p for p in (ROOT / "controllers").glob("*.toml")
                           if p not in TASK_FILES)
 G = gp.main_gauche()
@@ -49,15 +52,18 @@ def state(pose: pin.SE3, mode: Mode = Mode.LOST, since: float = 0.0,
 
 def test_the_shipped_tasks_are_the_reports_experiments():
     names = {p.stem for p in TASK_FILES}
-    assert {"contour_coil", "contour_wood", "contour_spanner", "crank"} <= names
-    for path in TASK_FILES:
+    assert {"contour_coil", "contour_wood", "contour_spanner", "crank", "sensor_test",
+            "calibration"} <= names
+    assert {p.stem for p in FOLLOWING_FILES} == {"contour_coil", "contour_wood",
+                                                  "contour_spanner", "crank"}
+    for path in FOLLOWING_FILES:
         task = load_task(path)
         c = task.controller_table
         assert 4.5 <= c["force_setpoint"] <= 5.0 and 3e-4 <= c["speed"] <= 4e-4  # §2.5
         assert task.params.seed == 0
 
 
-@pytest.mark.parametrize("path", TASK_FILES, ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", FOLLOWING_FILES, ids=lambda p: p.stem)
 def test_every_task_file_loads_and_runs_a_short_headless_episode(path, tmp_path):
     task = load_task(path).replace(stop_distance=0.003, max_time=30.0)
     result = task.run(out=tmp_path)
@@ -480,7 +486,7 @@ def test_a_shipped_task_runs_by_name_from_any_directory(tmp_path):
     for name in ("contour_coil", "contour_spanner", "contour_wood", "crank"):
         assert name in message
     assert "hybrid_force" not in message  # a controller's file, not a task
-    with pytest.raises(MissingFileError, match="the shipped ones: contour_coil"):
+    with pytest.raises(MissingFileError, match="the shipped ones: calibration, contour_coil"):
         load_task("controllers/nosuch.toml")
     assert load_task(ROOT / "controllers" / "contour_wood.toml").source == str(
         ROOT / "controllers" / "contour_wood.toml")  # a path still works

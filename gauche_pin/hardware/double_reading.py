@@ -13,9 +13,12 @@ successive samples, one link period apart, compared leg by leg:
   compared with every earlier one, and a leg is settled by the first
   sample that agrees with an earlier one (a lone glitch among three
   samples is outvoted);
-* a leg still disagreeing after the retries, or saturated in its agreeing
-  pair, is reported as not a measurement (``force_saturated``), which every
-  controller holds at its last good value.
+* a leg on which no two samples agree after the retries takes the median
+  of its samples (three or more: a lone glitch or saturation sorts to an
+  end; a force changing fast, as the platform sways during a move, gives
+  its middle value); with no retry, it is reported as not a measurement
+  (``force_saturated``), which every controller holds at its last good
+  value.
 
 What it cannot catch: two successive samples of a leg glitched alike (on
 the emulator about 4e-5 per leg and pair of samples: 21-30 counts of the
@@ -48,7 +51,11 @@ class DoubleReading(Robot):
 
     Args:
         robot: the robot to read through.
-        threshold: the largest difference of two consistent counts [counts].
+        threshold: the largest difference of two consistent counts [counts]:
+            the report's 20 by default (a glitch is 21-30 counts off; a
+            platform swaying on its dampers while it moves changes its
+            counts by up to about 13 between two samples, which a lower
+            threshold would flag, stopping a move).
         retries: the extra samples taken while some legs disagree.
 
     Attributes:
@@ -56,10 +63,12 @@ class DoubleReading(Robot):
         readings: readings returned so far (each of two samples or more).
         rejected: (6,) per leg, the readings in which that leg was reported
             as not a measurement.
+        voted: (6,) per leg, the readings in which no two samples agreed
+            and the median sample was taken.
         retried: readings that took a third sample or more.
     """
 
-    def __init__(self, robot: Robot, threshold: int = 10, retries: int = 1) -> None:
+    def __init__(self, robot: Robot, threshold: int = 20, retries: int = 1) -> None:
         if not isinstance(robot, Robot):
             raise ConfigurationError(f"robot must be a Robot, got {robot!r}", key="robot")
         if not (isinstance(threshold, int) and 0 < threshold < 4096):
@@ -72,6 +81,7 @@ class DoubleReading(Robot):
         self.threshold, self.retries = threshold, retries
         self.samples = self.readings = self.retried = 0
         self.rejected = np.zeros(6, dtype=int)
+        self.voted = np.zeros(6, dtype=int)
         self._last: Reading | None = None
 
     # -- the vetted reading ------------------------------------------------------
@@ -111,6 +121,19 @@ class DoubleReading(Robot):
         if tries:
             self.retried += 1
         bad = ~settled
+        if bad.any() and len(earlier) >= 3:
+            # No pair agrees: the force is changing fast (a move's sway) or
+            # glitched twice. The median of the samples is a glitch-proof
+            # middle value; a saturated sample sorts to an end.
+            c = np.array([e.leg_force_counts for e in earlier], dtype=float)
+            f = np.array([e.leg_forces for e in earlier], dtype=float)
+            middle = np.argsort(c, axis=0)[len(earlier) // 2]
+            legs = np.flatnonzero(bad)
+            out_counts[legs] = c[middle[legs], legs].astype(out_counts.dtype)
+            forces[legs] = f[middle[legs], legs]
+            saturated[legs] = False
+            self.voted += bad
+            bad = np.zeros(6, dtype=bool)
         self.rejected += bad
         saturated = saturated | bad
         reading = dataclasses.replace(
@@ -139,7 +162,8 @@ class DoubleReading(Robot):
         out = dict(self._robot.describe())
         out["double_reading"] = {"threshold_counts": self.threshold, "retries": self.retries,
                                  "samples": self.samples, "readings": self.readings,
-                                 "retried": self.retried, "rejected": self.rejected.tolist()}
+                                 "retried": self.retried, "rejected": self.rejected.tolist(),
+                                 "voted": self.voted.tolist()}
         return out
 
     # -- forwarded ---------------------------------------------------------------

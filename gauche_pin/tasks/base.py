@@ -139,7 +139,7 @@ class TaskParams(Params):
     max_time: float = param(1800.0, unit="s", gt=0.0, le=86400.0)
     calibration: str = param("exact", nonempty=True)
     double_reading: bool = False
-    double_reading_threshold: int = param(10, unit="counts", ge=1, le=4095)
+    double_reading_threshold: int = param(20, unit="counts", ge=1, le=4095)
     double_reading_retries: int = param(1, ge=0, le=10)
 
     def check(self) -> None:

@@ -58,7 +58,7 @@ from .base import Progress, Task, TaskParams, TaskResult, wall_clock
 from .log import RunLog
 
 __all__ = ["CalibrationParams", "CalibrationTask", "ConsoleOperator", "EmulatorOperator",
-           "Operator", "calibrate", "circle_poses"]
+           "Operator", "calibrate", "circle_poses", "records_from_log"]
 
 
 class Operator(Protocol):
@@ -464,6 +464,27 @@ def _combine(counts: np.ndarray, how: str, trim: float) -> np.ndarray:
         return np.asarray(median)
     keep = np.abs(counts - median[None, :]) <= trim
     return np.asarray((counts * keep).sum(axis=0) / keep.sum(axis=0))
+
+
+def records_from_log(log: RunLog, geometry: Any, average: str = "trimmed", trim: float = 5.0
+                     ) -> list[Observation]:
+    """The poses' records of a calibration run's log, combined again by
+    ``average`` (``"mean"``, ``"median"`` or ``"trimmed"``, half-width
+    ``trim`` counts): the same samples, another choice of record, without
+    running the robot again (the poses by forward kinematics of each
+    record's median leg lengths, as the run did)."""
+    from ..kinematics import forward_kinematics
+
+    poses = log["pose"].astype(int)
+    counts = log.stack(*(f"mes{i}" for i in range(1, 7)))
+    rho = log.stack(*(f"rho{i}" for i in range(1, 7)))
+    out = []
+    for k in sorted(set(poses.tolist())):
+        rows = poses == k
+        fk = forward_kinematics(geometry, rho[rows][0])
+        out.append(Observation(fk.pose, _combine(counts[rows], average, trim),
+                               float(log["load"][rows][0])))
+    return out
 
 
 def calibrate(robot: Robot, task: str | Path = "calibration") -> Any:

@@ -102,6 +102,7 @@ def study(out: str | Path, *, distance: float = 0.05, seeds: int = 2,
         eps = episodes[k * seeds:(k + 1) * seeds]
         per = []
         for ep in eps:
+            assert ep.folder is not None  # every episode of the study has its folder
             m = episode_metrics(RunLog.load(ep.folder))
             bands = {f"band_{b['low_N']:g}_{b['high_N']:g}": b["percent"]
                      for b in ep.stats["bands"]}

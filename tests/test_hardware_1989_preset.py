@@ -376,3 +376,29 @@ def test_a_start_keeps_its_clearance_along_the_nearest_normal_for_any_tip():
         assert outline.closest(moved).distance - r == pytest.approx(before, abs=1e-15)
         assert outline.closest(moved).vertex >= 0  # still facing the corner
     assert task.start_for_tip(2e-3) == task.params.start
+
+
+def test_the_sensitivity_record_is_about_the_shipped_hardware():
+    """docs/hardware_1989/sensitivity.json moves each knob one grid step
+    from the fitted setting (fit.json's), and each trial ran only the cases
+    its knob acts on, the others being the base's episodes."""
+    study = json.loads((RECORD / "sensitivity.json").read_text())
+    fitted = json.loads((RECORD / "fit.json").read_text())["setting"]
+    assert study["base"] == fitted and study["seeds"] == 1
+    assert study["distance"] == pytest.approx(0.05) and study["moves"] == "step"
+    rows = study["rows"]
+    assert set(rows) == {"base"} | {k.name for k in fit.KNOBS if k.name in fitted}
+    for name, row in rows.items():
+        if name == "base":
+            continue
+        knob = next(k for k in fit.KNOBS if k.name == name)
+        assert row["from"] == fitted[name] and row["value"] in knob.grid
+        trial = {**fitted, name: row["value"]}
+        assert row["ran"] == [c.label for c in fit.CASES if c.moved_by(trial, fitted)]
+        for case in fit.CASES:
+            if case.label not in row["ran"]:
+                assert row["results"][case.label] == rows["base"]["results"][case.label]
+    readme = (ROOT / "README.md").read_text()
+    wood = rows["friction_estimate"]["results"]["wood_shared_memory"]["band_4.5_5.5"]
+    base = rows["base"]["results"]["wood_shared_memory"]["band_4.5_5.5"]
+    assert f"{wood - base:+.1f} |" in readme  # the README's table is this record's

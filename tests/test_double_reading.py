@@ -130,3 +130,25 @@ def test_the_double_reading_study_measures_the_cycle_rate_it_costs():
                                                     "wall_time_s": 3.0}}}}
     text = study.table(record)
     assert "| shared_memory | double reading | " in text and "| 90.0 % | 50.0 % |" in text
+
+
+def test_the_double_reading_record_shows_its_cost_and_the_readme_quotes_it():
+    import json
+    from pathlib import Path
+
+    from gauche_pin.studies import double_reading as study
+
+    root = Path(__file__).resolve().parents[1]
+    record = json.loads((root / "docs" / "double_reading" / "double_reading.json").read_text())
+    assert record["seeds"] == 2 and record["distance_m"] == pytest.approx(0.05)
+    assert set(record["rows"]) == {f"{lk}/{f}" for lk in study.LINKS for f in study.FILTERS}
+    readme = (root / "README.md").read_text()
+    for link in study.LINKS:
+        base = record["rows"][f"{link}/glitch_filter"]["median"]
+        double = record["rows"][f"{link}/double_reading"]["median"]
+        assert double["cycles_per_s"] < 0.5 * base["cycles_per_s"]  # the cost
+        assert abs(double["band_2.5_7.5"] - base["band_2.5_7.5"]) < 2.0  # no benefit
+        for m in (base, double):
+            assert f"| {m['cycles_per_s']:.1f} | {m['band_2.5_7.5']:.1f} % |" in readme
+    assert (root / "docs" / "double_reading" / "double_reading.md").read_text() == \
+        study.table(record)

@@ -286,6 +286,11 @@ def identifiability(jacobian: np.ndarray, scales: np.ndarray, names: Sequence[st
     return rank, s, tuple(null)
 
 
+MISFIT_LIMIT = 0.05
+"""The largest RMS force error of a fit, as a fraction of the known mass's
+weight: beyond it the records contradict their loads (the emulated bus
+leaves about 0.013 N for a 2 kg mass's 19.6 N)."""
+
 _GAUGE_WEIGHT = 1e3
 """The weight of the rows that hold a rank-deficient estimate's free
 combinations at the gauge (against the data's newtons): they act along the
@@ -327,6 +332,9 @@ def solve(geometry: Geometry, observations: Sequence[Observation], *, g_z: float
 
     Raises:
         ConfigurationError: too few poses, a bad loss, or non-finite counts.
+        ConvergenceError: the fit gives gains or a mass ≤ 0, or a force
+            error beyond :data:`MISFIT_LIMIT` of the known weight (records
+            that contradict their loads).
     """
     from scipy.optimize import least_squares
 
@@ -420,6 +428,18 @@ def solve(geometry: Geometry, observations: Sequence[Observation], *, g_z: float
         errors[name] = math.inf if hidden else float(math.sqrt(cov[j, j]) * scales[j])
     raw = problem.raw(x)
     a, b, M, G, P = problem.split(x)
+    loads = problem.loads[problem.loads > 0.0]
+    misfit = float(np.sqrt(np.mean(raw[:, :3] ** 2)))
+    limit = MISFIT_LIMIT * float(loads.min()) * STANDARD_GRAVITY if loads.size else math.inf
+    if not (np.all(a > 0.0) and M > 0.0) or misfit > limit:
+        from .errors import ConvergenceError
+
+        raise ConvergenceError(
+            f"the records do not fit the model: the least squares give gains "
+            f"{np.round(a, 5).tolist()} N/count, a moving mass of {M:.4g} kg (both must be "
+            f"> 0) and an RMS force error of {misfit:.3g} N (at most {limit:.3g} N, "
+            f"{100 * MISFIT_LIMIT:g} % of the known weight); was the known mass on the "
+            "platform when the records say it was?")
     return CalibrationEstimate(
         calibration=ForceCalibration(a, b), moving_mass=M, com=G,
         payload_com=P if problem.loaded else None,

@@ -129,3 +129,12 @@ def test_the_solves_jacobian_is_the_residuals_derivative():
         e[j] = h[j]
         fd = (problem.residuals(x + e) - problem.residuals(x - e)) / (2 * h[j])
         assert J[:, j] == pytest.approx(fd, rel=1e-6, abs=1e-6 * np.max(np.abs(J))), j
+
+
+def test_records_that_say_a_mass_was_on_when_it_was_not_are_refused():
+    from gauche_pin.errors import ConvergenceError
+
+    unloaded = _circle(0.0)
+    lying = [cal.Observation(o.pose, o.counts, m) for o in _circle(0.0)]  # said loaded
+    with pytest.raises(ConvergenceError, match="mass"):
+        cal.solve(G, unloaded + lying, g_z=COM[2], p_z=P[2])

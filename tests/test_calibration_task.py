@@ -227,3 +227,23 @@ def test_calibrate_runs_on_the_emulators_twin_without_its_scene():
     assert _free_space(twin) is twin
     emu.close()
     twin.close()
+
+
+def test_the_operator_behind_a_double_reading_is_the_emulators_and_a_silent_console_stops(
+        monkeypatch):
+    import io
+
+    from gauche_pin.errors import UnsafeMoveError
+    from gauche_pin.hardware.double_reading import DoubleReading
+    from gauche_pin.tasks.calibration import ConsoleOperator
+
+    task = load_task("calibration")
+    emu = task.make_robot()
+    operator = task._operator(DoubleReading(emu))
+    assert isinstance(operator, EmulatorOperator) and operator.emulator is emu
+    operator.put_mass(DoubleReading(emu), 2.0, 0.02)
+    assert emu.dynamics.payload_mass == 2.0
+    emu.close()
+    monkeypatch.setattr("sys.stdin", io.StringIO(""))
+    with pytest.raises(UnsafeMoveError, match="no operator"):
+        ConsoleOperator().put_mass(None, 2.0, 0.02)

@@ -169,6 +169,11 @@ class DoubleReading(Robot):
     # -- forwarded ---------------------------------------------------------------
 
     @property
+    def inner(self) -> Robot:
+        """The robot read through."""
+        return self._robot
+
+    @property
     def geometry(self) -> Any:
         return self._robot.geometry
 

@@ -579,7 +579,7 @@ def _free_space(robot: Robot) -> Robot:
     from ..hardware.double_reading import DoubleReading
     from ..hardware.emulator import Emulator
 
-    inner = robot._robot if isinstance(robot, DoubleReading) else robot
+    inner = robot.inner if isinstance(robot, DoubleReading) else robot
     if isinstance(inner, Emulator) and inner.scene is not None:
         return Emulator(inner.params, inner.geometry, seed=inner.seed)
     return robot

@@ -108,7 +108,12 @@ class ConsoleOperator:
     @staticmethod
     def _ask(text: str) -> None:
         print(text, file=sys.stderr, flush=True)
-        sys.stdin.readline()
+        if not sys.stdin.readline():  # end of input: nobody there to do it
+            from ..errors import UnsafeMoveError
+
+            raise UnsafeMoveError(f"no operator answered ({text!r}): the standard input is "
+                                  "closed; run the calibration from a terminal, or give the "
+                                  "task an operator", "no_operator")
 
 
 WORKSPACE_XY, WORKSPACE_Z = 0.08, 0.04
@@ -242,8 +247,11 @@ class CalibrationTask(Task):
     def _operator(self, robot: Robot) -> Operator:
         if self.operator is not None:
             return self.operator
-        if hasattr(robot, "set_payload"):
-            return EmulatorOperator(self.params.where())
+        from ..hardware.double_reading import DoubleReading
+
+        inner = robot.inner if isinstance(robot, DoubleReading) else robot
+        if hasattr(inner, "set_payload"):
+            return EmulatorOperator(self.params.where(), inner)
         return ConsoleOperator()
 
     def measure(self, robot: Robot, progress: Progress | None = None

@@ -243,6 +243,8 @@ def test_the_operator_behind_a_double_reading_is_the_emulators_and_a_silent_cons
     assert isinstance(operator, EmulatorOperator) and operator.emulator is emu
     operator.put_mass(DoubleReading(emu), 2.0, 0.02)
     assert emu.dynamics.payload_mass == 2.0
+    truth = _equipment_truth(DoubleReading(emu))  # logged through the wrapper too
+    assert truth["moving_mass"] == pytest.approx(emu.dynamics.moving_mass - 2.0)
     emu.close()
     monkeypatch.setattr("sys.stdin", io.StringIO(""))
     with pytest.raises(UnsafeMoveError, match="no operator"):

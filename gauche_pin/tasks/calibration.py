@@ -356,11 +356,13 @@ class CalibrationTask(Task):
                    for k, v in truth.items()},
                 "gain_errors_relative": (e.calibration.gains / truth["gains"] - 1.0).tolist(),
                 "offset_errors_counts": ((e.calibration.offsets - truth["offsets"])
-                                         / truth["gains"]).tolist(),
-                "moving_mass_error_kg": e.moving_mass - truth["moving_mass"],
-                "com_error_m": (e.com[:2] - truth["com"][:2]).tolist(),
-                "payload_com_error_m": None if e.payload_com is None
-                else (e.payload_com[:2] - truth["payload_com"][:2]).tolist()}
+                                         / truth["gains"]).tolist()}
+            if "moving_mass" in truth:  # a robot whose masses are known (an emulator)
+                stats["truth"].update({
+                    "moving_mass_error_kg": e.moving_mass - truth["moving_mass"],
+                    "com_error_m": (e.com[:2] - truth["com"][:2]).tolist(),
+                    "payload_com_error_m": None if e.payload_com is None
+                    else (e.payload_com[:2] - truth["payload_com"][:2]).tolist()})
         return stats
 
 
@@ -399,7 +401,7 @@ class CalibrationTask(Task):
                          "estimates are a gauge's (gains nominal on average, G at C); use "
                          "procedure = 'two_loads'")
         t = s.get("truth")
-        if t is not None:
+        if t is not None and "moving_mass_error_kg" in t:
             lines.append(
                 "  against the emulator's truth (logging only): gains "
                 f"{100 * max(abs(v) for v in t['gain_errors_relative']):.2f} % at most, "
@@ -416,7 +418,10 @@ def _equipment_truth(robot: Robot) -> dict[str, Any] | None:
     payload centre, with the mass on; None for a robot without truth."""
     if not (isinstance(robot, SupportsTruth) and robot.has_truth):
         return None
-    dyn = getattr(robot, "dynamics", None)
+    from ..hardware.double_reading import DoubleReading
+
+    inner = robot.inner if isinstance(robot, DoubleReading) else robot
+    dyn = getattr(inner, "dynamics", None)
     true = robot.true_force_calibration
     out: dict[str, Any] = {"gains": true.gains, "offsets": true.offsets}
     if dyn is not None:

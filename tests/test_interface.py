@@ -261,7 +261,9 @@ EMULATOR_NAMES = {"Emulator", "RobotServer", "PlatformDynamics", "PlanarObjectCo
 # interface, the optional truth protocol, and the emulator's configuration
 # (a task file's preset and [emulator] table), never an implementation.
 ALLOWED_HARDWARE = {"gauche_pin.hardware.interface", "gauche_pin.hardware.truth",
-                    "gauche_pin.hardware.params"}
+                    "gauche_pin.hardware.params", "gauche_pin.hardware.calibration",
+                    "gauche_pin.hardware.double_reading"}
+# (the calibration table and file, and the double reading: a wrapper of any Robot)
 
 
 @pytest.mark.parametrize("path", sorted((ROOT / "gauche_pin" / "tasks").rglob("*.py"))

@@ -36,6 +36,7 @@ PARAMS = _all_params()
 REQUIRED: dict[str, dict[str, Any]] = {  # the classes whose fields have no default
     "ObjectScene": {"object": "wooden_block", "tool_position": (0.0, -0.0225, 0.5249)},
     "CrankScene": {"centre": (0.0, 0.03, 0.5099)},
+    "CalibrationParams": {"mass": 2.0},  # the known mass: none given is refused
 }
 
 

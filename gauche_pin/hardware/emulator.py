@@ -274,6 +274,15 @@ class Emulator(Robot):
 
     # -- emulator-only API --------------------------------------------------
 
+    def without_scene(self) -> Robot:
+        """This robot as it stood before its scene was installed: a fresh
+        emulator of the same parameters, geometry and seed, hence the same
+        sensors, in free space (itself when it has no scene). Where a task
+        calibrates first (``calibration = "calibrate"``)."""
+        if self.scene is None:
+            return self
+        return Emulator(self.params, self.geometry, seed=self.seed)
+
     def set_payload(self, mass: float, com: Any) -> None:
         """Put a payload of ``mass`` [kg] with its centre of mass at ``com``
         (platform frame) [m] on the platform. The platform stays where it is

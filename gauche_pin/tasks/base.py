@@ -577,12 +577,10 @@ def _free_space(robot: Robot) -> Robot:
     emulator with a scene its twin without the scene: the same preset and
     seed, hence the same sensors, as it stands before the object goes on."""
     from ..hardware.double_reading import DoubleReading
-    from ..hardware.emulator import Emulator
 
     inner = robot.inner if isinstance(robot, DoubleReading) else robot
-    if isinstance(inner, Emulator) and inner.scene is not None:
-        return Emulator(inner.params, inner.geometry, seed=inner.seed)
-    return robot
+    twin = getattr(inner, "without_scene", None)  # an emulator's (emulator-only API)
+    return robot if twin is None else twin()
 
 
 def _robot_words(robot: dict[str, Any]) -> str:

@@ -249,3 +249,17 @@ def test_the_operator_behind_a_double_reading_is_the_emulators_and_a_silent_cons
     monkeypatch.setattr("sys.stdin", io.StringIO(""))
     with pytest.raises(UnsafeMoveError, match="no operator"):
         ConsoleOperator().put_mass(None, 2.0, 0.02)
+
+
+def test_the_cli_runs_a_task_from_a_calibration_file(tmp_path):
+    from gauche_pin.cli import _parser
+    from gauche_pin.cli.runs import task_of
+
+    path = _file(tmp_path)
+    args = _parser().parse_args(["run", "contour_wood", "--calibration", str(path)])
+    task = task_of(args)
+    assert task.params.calibration == str(path)
+    assert task.calibration_file.table == CalibrationFile.load(path).table
+    with pytest.raises(MissingFileError):
+        task_of(_parser().parse_args(["run", "contour_wood", "--calibration",
+                                      str(tmp_path / "nothing.toml")]))

@@ -59,7 +59,8 @@ def _remote(args: argparse.Namespace) -> Any:
 def task_of(args: argparse.Namespace) -> Any:
     """The task ``gauche-pin run`` runs: the file or shipped name
     ``args.task`` with the ``--preset``, ``--seed``, ``--distance``,
-    ``--max-time`` and ``--controller`` overrides (validated)."""
+    ``--max-time``, ``--calibration`` and ``--controller`` overrides
+    (validated)."""
     from ..tasks import load_task
 
     task = load_task(args.task)  # a file, or a shipped task's name
@@ -72,6 +73,8 @@ def task_of(args: argparse.Namespace) -> Any:
         changes["stop_distance"] = args.distance
     if args.max_time is not None:
         changes["max_time"] = args.max_time
+    if args.calibration is not None:
+        changes["calibration"] = args.calibration
     if changes:
         task = task.replace(**changes)
     if args.controller is not None:
@@ -262,6 +265,10 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
                    help="with --seeds: processes at once (default: the machine's cores)")
     p.add_argument("--distance", type=float, help="override the stop distance [m]")
     p.add_argument("--max-time", type=float, help="override the time limit [s]")
+    p.add_argument("--calibration", metavar="FILE|calibrate|true|none",
+                   help="the force calibration to run with: a calibration.toml written by "
+                        "'gauche-pin run calibration', 'calibrate' (calibrate first), 'true' "
+                        "(an emulator's true table) or 'none'")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--robot", metavar="tcp://HOST:PORT",
                    help="run on a remote robot (e.g. gauche-pin serve) instead of the task's "

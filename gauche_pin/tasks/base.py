@@ -548,7 +548,11 @@ class Task(abc.ABC):
         where = result.log.metadata.get("controller_file")
         by = f", {kind} controller" if kind else ""
         by += f" ({Path(where).name})" if where else ""
+        how = self.params.calibration
+        words = {"true": "the emulator's true table", "exact": "the emulator's true table",
+                 "none": "the robot's own table", "calibrate": "calibrated first"}
         lines = [f"{self.name}: {self.kind}, {_robot_words(robot)}{by}",
+                 f"  force calibration: {words.get(how, how)}",
                  f"  stopped on: {result.stop}",
                  f"  ran {result.sim_time:.1f} s of robot time in {result.wall_time:.1f} s of "
                  f"wall time ({result.real_time_factor:.1f}× real time)"]

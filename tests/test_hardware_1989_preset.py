@@ -159,17 +159,21 @@ def test_a_validation_takes_the_batches_an_earlier_one_ran_without_running_them(
                          resume=[RECORD / "validation.json"])
     earlier = _validation()
     for case in fit.CASES:
-        assert study["cases"][case.label] == earlier["cases"][case.label]
+        row = earlier["cases"][case.label]
+        assert study["cases"][case.label] == {
+            "targets": row["targets"], "controllers": {"report_law":
+                                                       row["controllers"]["report_law"]}}
         copied = tmp_path / "again" / case.label / "report_law" / "stats.json"
         assert copied.read_bytes() == (RECORD / case.label / "report_law"
                                        / "stats.json").read_bytes()
     assert len(study["reused"]) == len(fit.CASES) and study["jobs"] is None
     assert (tmp_path / "again" / "validation.md").read_text() == fit.validation_table(study)
     # only the missing batches run: here a controller the record does not hold
+    law_only = tmp_path / "again" / "validation.json"
     ran = []
     monkeypatch.setattr(fit, "_episodes", lambda tasks, seeds, jobs: ran.extend(tasks) or {})
     with pytest.raises(KeyError):  # the fake pool returns no batch for them
-        fit.validate(tmp_path / "more", seeds=10, resume=[RECORD / "validation.json"],
+        fit.validate(tmp_path / "more", seeds=10, resume=[law_only],
                      controllers=["report_law", "hybrid_force"])
     assert sorted(ran) == sorted((c.label, "hybrid_force") for c in fit.CASES)
     with pytest.raises(ConfigurationError, match="ran 10 seeds"):
@@ -223,7 +227,7 @@ def _law(label: str) -> dict:
 
 
 @pytest.mark.parametrize(("folder", "controllers"), [
-    (RECORD, ["report_law"]), (STAGE3, ["report_law"]),
+    (RECORD, list(fit.VALIDATION_CONTROLLERS)), (STAGE3, ["report_law"]),
     (STAGE2, list(fit.VALIDATION_CONTROLLERS))])
 def test_each_validation_ran_its_controllers_on_the_same_ten_seeds(folder, controllers):
     study = _validation(folder)
@@ -402,3 +406,31 @@ def test_the_sensitivity_record_is_about_the_shipped_hardware():
     wood = rows["friction_estimate"]["results"]["wood_shared_memory"]["band_4.5_5.5"]
     base = rows["base"]["results"]["wood_shared_memory"]["band_4.5_5.5"]
     assert f"{wood - base:+.1f} |" in readme  # the README's table is this record's
+
+
+def test_the_qp_controller_was_measured_on_the_fitted_hardware_and_the_readme_quotes_it():
+    """Item 5: the same cases and seeds, the report's law against the QP
+    controller (as shipped, and with its holds retuned for the stack). On
+    the bus the retuned QP holds its set-point where the law presses above
+    it; behind the serial stack both press well above."""
+    study = _validation()
+    readme = (ROOT / "README.md").read_text()
+    med = {c: {n: r["median"] for n, r in row["controllers"].items()}
+           for c, row in study["cases"].items()}
+    for case in ("coil_shared_memory", "wood_shared_memory"):
+        deep, law = med[case]["hybrid_force_deep_stack"], med[case]["report_law"]
+        assert abs(deep["excess"]) < 5.0 < law["excess"]
+        assert deep["std_contact"] < law["std_contact"]
+        assert deep["band_4.5_5.5"] > law["band_4.5_5.5"]
+    for case in ("coil_serial_link", "spanner_serial_link"):
+        assert med[case]["hybrid_force_deep_stack"]["excess"] > 30.0
+    for case, key in (("coil_shared_memory", "band_4.5_5.5"),
+                      ("wood_shared_memory", "mean_contact")):
+        r = study["cases"][case]["controllers"]["hybrid_force_deep_stack"]
+        lo, hi = r["range"][key]
+        text = (f"{r['median'][key]:.1f} [{lo:.1f}-{hi:.1f}] %" if key.startswith("band")
+                else f"{r['median'][key]:.2f} [{lo:.2f}-{hi:.2f}] N")
+        assert text in readme, text
+    runs = study["runs"]  # the two runs it merges, and what each cost
+    assert sum(r["wall_time_s"] for r in runs.values()) == pytest.approx(study["wall_time_s"])
+    assert runs["hybrid_force, hybrid_force_deep_stack"]["wall_time_s"] > 3600.0

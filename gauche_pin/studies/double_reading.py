@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from .._outputs import output_folder
-from ..errors import GauchePinError
+from ..errors import GauchePinError, OutputPathError
 from ..tasks import load_task
 from ..tasks.base import Task
 from ..tasks.batch import run_episodes, spread
@@ -102,7 +102,9 @@ def study(out: str | Path, *, distance: float = 0.05, seeds: int = 2,
         eps = episodes[k * seeds:(k + 1) * seeds]
         per = []
         for ep in eps:
-            assert ep.folder is not None  # every episode of the study has its folder
+            if ep.folder is None:  # every episode of the study is given its folder
+                raise OutputPathError(str(folder), f"holds no run of {link}/{filt} seed "
+                                      f"{ep.seed}: the episode wrote no folder")
             m = episode_metrics(RunLog.load(ep.folder))
             bands = {f"band_{b['low_N']:g}_{b['high_N']:g}": b["percent"]
                      for b in ep.stats["bands"]}

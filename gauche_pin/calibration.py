@@ -278,12 +278,18 @@ def identifiability(jacobian: np.ndarray, scales: np.ndarray, names: Sequence[st
     Js = jacobian * scales[None, :]
     _, s, Vt = np.linalg.svd(Js, full_matrices=True)
     rank = int(np.sum(s > rtol * s[0]))
-    null = []
-    for v in Vt[rank:]:
+    return rank, s, _named(Vt[rank:], names)
+
+
+def _named(null: np.ndarray, names: Sequence[str]) -> tuple[dict[str, float], ...]:
+    """Unit null vectors (rows) as dicts of name → component (components of
+    at most 0.02 left out), each signed so that its largest is positive."""
+    out = []
+    for v in null:
         v = v * np.sign(v[np.argmax(np.abs(v))])
-        null.append({n: round(float(c), 4) for n, c in zip(names, v, strict=True)
-                     if abs(c) > 0.02})
-    return rank, s, tuple(null)
+        out.append({n: round(float(c), 4) for n, c in zip(names, v, strict=True)
+                    if abs(c) > 0.02})
+    return tuple(out)
 
 
 MISFIT_LIMIT = 0.05
@@ -411,8 +417,8 @@ def solve(geometry: Geometry, observations: Sequence[Observation], *, g_z: float
             x = x + scales * (N @ c)
         x = fitted(x, held=N.T)
     J = problem.jacobian(x)
-    rank, s, null = identifiability(problem.consistent(x, planned).jacobian(x), scales,
-                                    problem.names)
+    rank, s, design_vt = design_svd(x)  # the design's identifiability at the estimate
+    null = _named(design_vt[rank:], problem.names)
     r = problem.residuals(x)
     dof = max(len(r) - rank, 1)
     sigma2 = float(r @ r) / dof
@@ -420,8 +426,7 @@ def solve(geometry: Geometry, observations: Sequence[Observation], *, g_z: float
     _, sv, Vt = np.linalg.svd(J * scales[None, :], full_matrices=True)
     V = Vt[:rank].T
     cov = sigma2 * (V / sv[:rank] ** 2) @ V.T
-    nullspace = np.linalg.svd(problem.consistent(x, planned).jacobian(x) * scales[None, :],
-                              full_matrices=True)[2][rank:]
+    nullspace = design_vt[rank:]
     errors = {}
     for j, name in enumerate(problem.names):
         hidden = bool(nullspace.size) and float(np.max(np.abs(nullspace[:, j]))) > 1e-6
